@@ -1,0 +1,154 @@
+"""Linearised steering and diving planes of the NPS AUV II, eqs. (2)-(5).
+
+Steering, x = [v r psi], rudder delta_r (eqs. 2-3):
+    [[m - Yv_dot, -Yr_dot], [-Nv_dot, Iz - Nr_dot]] [v' r']
+        = [[Yv, Yr - m u0], [Nv, Nr]] [v r] + [Y_dr, N_dr] delta_r,   psi' = r
+Diving, x = [q theta z], stern plane delta_s (eqs. 4-5, heave neglected):
+    (Iy - Mq_dot) q' = Mq q - zG W theta + M_ds delta_s,   theta' = q,
+    z' = depth_sign * u0 * theta
+depth_sign = +1 counts z positive up (the convention under which the paper's
+S_z gives a stable sliding surface); -1 is NED depth, positive down.
+
+The plant model adds the paper's parametric uncertainty (eqs. 40, 45) by
+scaling the hydrodynamic coefficients, and the matched disturbance of each
+plane through the nominal input vector: x' = A_p x + b_p delta + b d.
+"""
+import math
+import random
+
+from plant_fmu import nps_auv2
+from plant_fmu.linear3 import LinearPlant3
+from plant_fmu.paper import SURFACE_Y, SURFACE_Z
+
+
+def dimensional(name, primed, rho, u0):
+    """Primed coefficient -> SI value, primed * rho/2 * L^k * U^j."""
+    k, j = nps_auv2.SCALING[name]
+    return primed * 0.5 * rho * nps_auv2.LENGTH ** k * u0 ** j
+
+
+def _dim(coefficients, rho, u0):
+    return {name: dimensional(name, value, rho, u0) for name, value in coefficients.items()}
+
+
+def steering_matrices(u0=nps_auv2.DESIGN_SPEED, rho=nps_auv2.RHO, coefficients=None):
+    """(A_y, b_y) of eq. (3) from the steering coefficients (eq. 2)."""
+    c = _dim(coefficients or nps_auv2.STEERING, rho, u0)
+    m, iz = nps_auv2.MASS, nps_auv2.IZ
+    m11, m12 = m - c["Yv_dot"], -c["Yr_dot"]
+    m21, m22 = -c["Nv_dot"], iz - c["Nr_dot"]
+    det = m11 * m22 - m12 * m21
+    inv = ((m22 / det, -m12 / det), (-m21 / det, m11 / det))
+    damping = ((c["Yv"], c["Yr"] - m * u0), (c["Nv"], c["Nr"]))
+    control = (c["Y_dr"], c["N_dr"])
+    rows = []
+    for i in range(2):
+        rows.append((
+            inv[i][0] * damping[0][0] + inv[i][1] * damping[1][0],
+            inv[i][0] * damping[0][1] + inv[i][1] * damping[1][1],
+            0.0,
+        ))
+    b = tuple(inv[i][0] * control[0] + inv[i][1] * control[1] for i in range(2)) + (0.0,)
+    return (rows[0], rows[1], (0.0, 1.0, 0.0)), b
+
+
+def diving_matrices(u0=nps_auv2.DESIGN_SPEED, rho=nps_auv2.RHO, depth_sign=1, coefficients=None):
+    """(A_z, b_z) of eq. (5) from the diving coefficients (eq. 4)."""
+    c = _dim(coefficients or nps_auv2.DIVING, rho, u0)
+    inertia = nps_auv2.IY - c["Mq_dot"]
+    a = (
+        (c["Mq"] / inertia, -nps_auv2.ZG * nps_auv2.WEIGHT / inertia, 0.0),
+        (1.0, 0.0, 0.0),
+        (0.0, depth_sign * u0, 0.0),
+    )
+    return a, (c["M_ds"] / inertia, 0.0, 0.0)
+
+
+def uncertainty_factors(p, seed=0):
+    """Factor (1 + p_i) for every hydrodynamic coefficient.
+
+    seed == 0: every coefficient scaled by exactly (1 + p). seed > 0: p_i = p * U(-1, 1)
+    drawn per coefficient, in a fixed order, from Python's Mersenne Twister.
+    """
+    if seed == 0:
+        return {name: 1.0 + p for name in nps_auv2.HYDRODYNAMIC_COEFFICIENTS}
+    rng = random.Random(seed)
+    return {name: 1.0 + p * rng.uniform(-1.0, 1.0) for name in nps_auv2.HYDRODYNAMIC_COEFFICIENTS}
+
+
+def _scaled(coefficients, factors):
+    return {name: value * factors[name] for name, value in coefficients.items()}
+
+
+def _dot(s, x):
+    return s[0] * x[0] + s[1] * x[1] + s[2] * x[2]
+
+
+class LumpedUncertainty:
+    """e = (S b)^-1 S (dA x + db delta) + d: what the observers estimate (eqs. 10, 42)."""
+
+    def __init__(self, surface, a_nominal, b_nominal, a_plant, b_plant):
+        sb = _dot(surface, b_nominal)
+        if sb == 0.0 or not math.isfinite(sb):
+            raise ValueError(f"S*b = {sb!r}: the surface S does not see the input b")
+        self.inv_sb = 1.0 / sb
+        self.s_da = tuple(
+            sum(surface[i] * (a_plant[i][j] - a_nominal[i][j]) for i in range(3)) for j in range(3)
+        )
+        self.s_db = sum(surface[i] * (b_plant[i] - b_nominal[i]) for i in range(3))
+
+    def value(self, x1, x2, x3, delta, d):
+        s = self.s_da
+        return self.inv_sb * (s[0] * x1 + s[1] * x2 + s[2] * x3 + self.s_db * delta) + d
+
+
+class AuvPlane:
+    """One plane: perturbed plant, nominal model, lumped e and optional fin limit."""
+
+    def __init__(self, a_nominal, b_nominal, a_plant, b_plant, surface, x0, fin_limit=None):
+        self.nominal = (a_nominal, b_nominal)
+        self.plant = LinearPlant3(a_plant, b_plant, b_nominal, x0)
+        self.lumped = LumpedUncertainty(surface, a_nominal, b_nominal, a_plant, b_plant)
+        self.fin_limit = fin_limit
+        self.delta = 0.0
+        self.d = 0.0
+
+    def applied(self, command):
+        """The fin angle the plant sees: the command, clamped if a limit is set."""
+        limit = self.fin_limit
+        if limit is None:
+            return command
+        return limit if command > limit else -limit if command < -limit else command
+
+    def step(self, command, d, h):
+        self.delta = self.applied(command)
+        self.d = d
+        self.plant.step(self.delta, d, h)
+
+    @property
+    def e(self):
+        p = self.plant
+        return self.lumped.value(p.x1, p.x2, p.x3, self.delta, self.d)
+
+
+def auv_planes(u0=nps_auv2.DESIGN_SPEED, rho=nps_auv2.RHO, depth_sign=1, uncertainty=0.0,
+               seed=0, surface_y=None, surface_z=None, x0_y=(0.0, 0.0, 0.0),
+               x0_z=(0.0, 0.0, 0.0), fin_limit=None):
+    """(steering, diving) AuvPlane pair: nominal model at (u0, rho), plant perturbed by p."""
+    for name, value in (("u0", u0), ("rho", rho)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} = {value!r} must be a positive finite number")
+    if depth_sign not in (1, -1):
+        raise ValueError(f"depth_sign = {depth_sign!r} must be +1 (z up) or -1 (z down, NED)")
+    if not (math.isfinite(uncertainty) and -1.0 < uncertainty < 1.0):
+        raise ValueError(f"uncertainty = {uncertainty!r} must lie in (-1, 1)")
+    if fin_limit is not None and not (math.isfinite(fin_limit) and fin_limit > 0.0):
+        raise ValueError(f"fin_limit = {fin_limit!r} must be a positive finite angle")
+    factors = uncertainty_factors(uncertainty, seed)
+    a_y, b_y = steering_matrices(u0, rho)
+    a_z, b_z = diving_matrices(u0, rho, depth_sign)
+    ap_y, bp_y = steering_matrices(u0, rho, _scaled(nps_auv2.STEERING, factors))
+    ap_z, bp_z = diving_matrices(u0, rho, depth_sign, _scaled(nps_auv2.DIVING, factors))
+    steering = AuvPlane(a_y, b_y, ap_y, bp_y, surface_y or SURFACE_Y, x0_y, fin_limit)
+    diving = AuvPlane(a_z, b_z, ap_z, bp_z, surface_z or SURFACE_Z, x0_z, fin_limit)
+    return steering, diving

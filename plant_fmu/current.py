@@ -1,0 +1,96 @@
+"""Ocean-current disturbances in the paper's lumped, matched form (eqs. 49-51).
+
+Each plane gets d(t) in input units (rad of equivalent fin angle): the plant
+sees b (delta + d). Profiles are pure functions of time, or a seeded
+Gauss-Markov process sampled on a fixed grid, so the output never depends on
+wall time nor on the communication step.
+"""
+import math
+import random
+
+from plant_fmu.paper import PROFILES
+
+PROFILE_NAMES = frozenset(PROFILES) | {"none", "sine", "gauss_markov"}
+
+
+class Sinusoid:
+    """d = bias + amplitude * sin(omega t + phase)."""
+
+    def __init__(self, bias, amplitude, omega, phase):
+        self.bias, self.amplitude, self.omega, self.phase = bias, amplitude, omega, phase
+
+    def value(self, t):
+        return self.bias + self.amplitude * math.sin(self.omega * t + self.phase)
+
+    def save(self):
+        return None
+
+    def restore(self, state):
+        pass
+
+
+class GaussMarkov:
+    """First-order Gauss-Markov current, saturated, linearly interpolated in time.
+
+    Samples c_n at t = n Ts: c_0 = 0, c_{n+1} = clamp(a c_n + std sqrt(1 - a^2) w_n, +-limit),
+    a = exp(-Ts / time_constant), w_n ~ N(0, 1) from random.Random(seed). The output
+    is mean + c(t), interpolated linearly between samples.
+    """
+
+    def __init__(self, mean, std, time_constant, limit, sample_time, seed):
+        self.mean, self.std, self.limit, self.sample_time, self.seed = mean, std, limit, sample_time, seed
+        self.a = math.exp(-sample_time / time_constant)
+        self.noise_gain = std * math.sqrt(1.0 - self.a * self.a)
+        self._reset()
+
+    def _reset(self):
+        self.rng = random.Random(self.seed)
+        self.n = 0
+        self.c_n = 0.0
+        self.c_next = self._draw(0.0)
+
+    def _draw(self, c):
+        c = self.a * c + self.noise_gain * self.rng.gauss(0.0, 1.0)
+        return self.limit if c > self.limit else -self.limit if c < -self.limit else c
+
+    def value(self, t):
+        position = t / self.sample_time
+        n = math.floor(position)
+        if n < self.n:
+            self._reset()
+        while self.n < n:
+            self.n += 1
+            self.c_n = self.c_next
+            self.c_next = self._draw(self.c_n)
+        fraction = position - n
+        return self.mean + self.c_n + fraction * (self.c_next - self.c_n)
+
+    def save(self):
+        version, internal, gauss_next = self.rng.getstate()
+        return {"n": self.n, "c_n": self.c_n, "c_next": self.c_next,
+                "rng": [version, list(internal), gauss_next]}
+
+    def restore(self, state):
+        self.n, self.c_n, self.c_next = state["n"], state["c_n"], state["c_next"]
+        version, internal, gauss_next = state["rng"]
+        self.rng.setstate((version, tuple(internal), gauss_next))
+
+
+def current_profile(name, bias=0.0, amplitude=0.0, omega=0.0, phase=0.0, gm_mean=0.0, gm_std=0.1,
+                    gm_time_constant=20.0, gm_limit=0.5, gm_sample_time=0.1, seed=1):
+    """The disturbance generator selected by name: a paper profile, 'sine', 'gauss_markov' or 'none'."""
+    if name in PROFILES:
+        return Sinusoid(*PROFILES[name])
+    if name == "none":
+        return Sinusoid(0.0, 0.0, 0.0, 0.0)
+    if name == "sine":
+        return Sinusoid(bias, amplitude, omega, phase)
+    if name == "gauss_markov":
+        for label, value in (("gm_time_constant", gm_time_constant), ("gm_sample_time", gm_sample_time),
+                             ("gm_limit", gm_limit)):
+            if not value > 0.0:
+                raise ValueError(f"{label} = {value!r} must be positive")
+        if not gm_std >= 0.0:
+            raise ValueError(f"gm_std = {gm_std!r} must not be negative")
+        return GaussMarkov(gm_mean, gm_std, gm_time_constant, gm_limit, gm_sample_time, seed)
+    raise ValueError(f"profile {name!r} is not one of {', '.join(sorted(PROFILE_NAMES))}")

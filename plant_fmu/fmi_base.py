@@ -1,0 +1,157 @@
+"""The thin FMI layer shared by every auv-cosim FMU slave.
+
+A slave declares its variables with units and descriptions through the helpers
+below and implements ``initialize`` (build the model from the parameters) and
+``step``. Errors never escape as Python exceptions (pythonfmu turns those into
+fmi2Fatal): they are logged with status fmi2Error, which the build's status
+shim (ssp/fmi2_status_shim.c) returns to the importer as fmi2Error.
+"""
+import math
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+
+class ModelError(ValueError):
+    """A bad parameter or input; the message names it."""
+
+
+class UnitReal(Real):
+    """A Real variable that writes its unit into modelDescription.xml."""
+
+    def __init__(self, name, unit, **kwargs):
+        super().__init__(name, **kwargs)
+        self.unit = unit
+
+    def to_xml(self):
+        element = super().to_xml()
+        element.find("Real").set("unit", self.unit)
+        return element
+
+
+def finite(name, value):
+    """value as a float, or ModelError naming the variable."""
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ModelError(f"{name} = {value!r} is not a finite number")
+    return float(value)
+
+
+def positive(name, value):
+    value = finite(name, value)
+    if value <= 0.0:
+        raise ModelError(f"{name} = {value!r} must be positive")
+    return value
+
+
+def non_negative(name, value):
+    value = finite(name, value)
+    if value < 0.0:
+        raise ModelError(f"{name} = {value!r} must not be negative")
+    return value
+
+
+def choice(name, value, choices):
+    if value not in choices:
+        raise ModelError(f"{name} = {value!r} is not one of {', '.join(sorted(choices))}")
+    return value
+
+
+class CosimSlave(Fmi2Slave):
+    """Base of the project's slaves: declared variables, validated steps, saved state."""
+
+    author = "auv-cosim"
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.failure = None
+        self.start_time = 0.0
+
+    # -- declarations -----------------------------------------------------------
+    def _declare(self, variable, start):
+        setattr(self, variable.local_name, start)
+        self.register_variable(variable, nested=False)
+
+    def real_parameter(self, name, start, unit, description, tunable=False):
+        variability = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
+        self._declare(UnitReal(name, unit, causality=Fmi2Causality.parameter, variability=variability,
+                               initial=Fmi2Initial.exact, description=description), float(start))
+
+    def integer_parameter(self, name, start, description):
+        self._declare(Integer(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                              initial=Fmi2Initial.exact, description=description), int(start))
+
+    def boolean_parameter(self, name, start, description):
+        self._declare(Boolean(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                              initial=Fmi2Initial.exact, description=description), bool(start))
+
+    def string_parameter(self, name, start, description):
+        self._declare(String(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                             initial=Fmi2Initial.exact, description=description), str(start))
+
+    def real_input(self, name, start, unit, description):
+        self._declare(UnitReal(name, unit, causality=Fmi2Causality.input,
+                               variability=Fmi2Variability.continuous, description=description), float(start))
+
+    def real_output(self, name, start, unit, description):
+        self._declare(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                               initial=Fmi2Initial.exact, description=description), float(start))
+
+    # -- what a slave implements ------------------------------------------------
+    def initialize(self):
+        """Validate the parameters, build the model and set the initial outputs."""
+        raise NotImplementedError
+
+    def step(self, current_time, step_size):
+        """Advance from current_time by step_size and update the outputs."""
+        raise NotImplementedError
+
+    def save_state(self):
+        """JSON-serialisable internal state beyond the FMI variables."""
+        raise NotImplementedError
+
+    def restore_state(self, state):
+        raise NotImplementedError
+
+    # -- FMI ---------------------------------------------------------------------
+    def _error(self, message):
+        self.log(message, Fmi2Status.error)
+        return False
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.start_time = start_time
+
+    def exit_initialization_mode(self):
+        try:
+            self.initialize()
+        except ModelError as error:
+            self.failure = str(error)
+        except Exception as error:  # a bug must not become fmi2Fatal and kill the host
+            self.failure = f"{type(error).__name__}: {error}"
+        if self.failure is not None:
+            self._error(f"{self.instance_name}: {self.failure}")
+
+    def do_step(self, current_time, step_size):
+        if self.failure is not None:
+            return self._error(f"{self.instance_name}: not stepped, initialisation failed: {self.failure}")
+        if not 0.0 < step_size < math.inf:
+            return self._error(f"{self.instance_name}: communication step size {step_size!r} must be "
+                               "positive and finite")
+        try:
+            self.step(current_time, step_size)
+        except ModelError as error:
+            return self._error(f"{self.instance_name} at t = {current_time!r}: {error}")
+        except Exception as error:
+            return self._error(f"{self.instance_name} at t = {current_time!r}: {type(error).__name__}: {error}")
+        return True
+
+    def _get_fmu_state(self):
+        variables = {v.name: v.getter() for v in self.vars.values()}
+        return {"variables": variables, "internal": self.save_state(), "failure": self.failure}
+
+    def _set_fmu_state(self, state):
+        for name, value in state["variables"].items():
+            setattr(self, name, value)
+        self.restore_state(state["internal"])
+        self.failure = state["failure"]

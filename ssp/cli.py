@@ -1,0 +1,83 @@
+"""The ``auv-cosim`` command: build, list, run, report."""
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def _build(args):
+    from ssp.fmu_build import build_all
+
+    for path in build_all(args.out):
+        print(path)
+    try:
+        from ssp.systems import write_archives
+    except ImportError:
+        return
+    for path in write_archives(args.out):
+        print(path)
+
+
+def _list(args):
+    from ssp.systems import list_systems
+
+    for name, text in list_systems():
+        print(f"{name:28s} {text}")
+
+
+def _run(args):
+    from ssp.master import run_cli
+
+    run_cli(args)
+
+
+def _report(args):
+    from ssp.report import report_cli
+
+    report_cli(args)
+
+
+def parser():
+    main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
+    commands = main.add_subparsers(dest="command", required=True)
+    build = commands.add_parser("build", help="build every FMU and .ssp archive")
+    build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
+    build.set_defaults(handler=_build)
+    listing = commands.add_parser("list", help="list the systems with a one-line description")
+    listing.set_defaults(handler=_list)
+    run = commands.add_parser("run", help="co-simulate an .ssp archive or a system by name")
+    run.add_argument("system", help="path of an .ssp file, or the name of a system (see 'list')")
+    run.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's DefaultExperiment)")
+    run.add_argument("--step", type=float, help="communication step [s] (default: the system's step annotation)")
+    run.add_argument("--out", type=Path, help="results CSV (default: results/<system>.csv)")
+    run.add_argument("--plot", type=Path, help="also write a PNG of the main signals")
+    run.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                     help="coupling scheme (default: gauss-seidel)")
+    run.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    run.set_defaults(handler=_run)
+    report = commands.add_parser("report", help="re-run the paper's simulations; figures, metrics, verdicts")
+    report.add_argument("--out", type=Path, default=Path("report"), help="output folder (default: report)")
+    report.add_argument("--quick", action="store_true", help="coarse version in under a minute")
+    report.add_argument("--jobs", type=int, help="parallel processes (default: number of cores)")
+    report.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    report.set_defaults(handler=_report)
+    return main
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    try:
+        args.handler(args)
+    except KeyboardInterrupt:
+        print("auv-cosim: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # one line, never a traceback, for any failure the user can fix
+        if os.environ.get("AUV_COSIM_TRACEBACK"):
+            raise
+        print(f"auv-cosim {args.command}: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,257 @@
+/*
+ * FMI 2.0 status shim for the project's pythonfmu FMUs.
+ *
+ * pythonfmu turns a Python exception into fmi2Fatal and a do_step that returns
+ * False into fmi2Discard; it has no way to return fmi2Error. The slaves of this
+ * project never raise: they log a message with status fmi2Error and return.
+ * This library is the FMU's binary: it loads pythonfmu's library
+ * (libpythonfmu-export.so, next to it), forwards every fmi2 call, and returns
+ * fmi2Error from any call during which the FMU logged an error, so that an
+ * importer sees a bad parameter or input as fmi2Error with the logged reason.
+ * Messages of status fmi2OK reach the importer's logger only while logging is
+ * on; warnings and errors always do.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions importer;
+    fmi2CallbackFunctions to_inner;
+    fmi2Boolean logging_on;
+    int error_logged;
+} Shim;
+
+static struct {
+    void *library;
+    fmi2GetTypesPlatformTYPE *GetTypesPlatform;
+    fmi2GetVersionTYPE *GetVersion;
+    fmi2SetDebugLoggingTYPE *SetDebugLogging;
+    fmi2InstantiateTYPE *Instantiate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2TerminateTYPE *Terminate;
+    fmi2ResetTYPE *Reset;
+    fmi2GetRealTYPE *GetReal;
+    fmi2GetIntegerTYPE *GetInteger;
+    fmi2GetBooleanTYPE *GetBoolean;
+    fmi2GetStringTYPE *GetString;
+    fmi2SetRealTYPE *SetReal;
+    fmi2SetIntegerTYPE *SetInteger;
+    fmi2SetBooleanTYPE *SetBoolean;
+    fmi2SetStringTYPE *SetString;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
+    fmi2GetDirectionalDerivativeTYPE *GetDirectionalDerivative;
+    fmi2SetRealInputDerivativesTYPE *SetRealInputDerivatives;
+    fmi2GetRealOutputDerivativesTYPE *GetRealOutputDerivatives;
+    fmi2DoStepTYPE *DoStep;
+    fmi2CancelStepTYPE *CancelStep;
+    fmi2GetStatusTYPE *GetStatus;
+    fmi2GetRealStatusTYPE *GetRealStatus;
+    fmi2GetIntegerStatusTYPE *GetIntegerStatus;
+    fmi2GetBooleanStatusTYPE *GetBooleanStatus;
+    fmi2GetStringStatusTYPE *GetStringStatus;
+} inner;
+
+static char load_error[8448];
+static pthread_once_t load_once = PTHREAD_ONCE_INIT;
+
+static void load_inner(void)
+{
+    Dl_info info;
+    if (!dladdr((void *)&load_inner, &info) || info.dli_fname == NULL) {
+        snprintf(load_error, sizeof load_error, "status shim: cannot locate its own library");
+        return;
+    }
+    char path[4096];
+    snprintf(path, sizeof path, "%s", info.dli_fname);
+    char *slash = strrchr(path, '/');
+    size_t dir_length = slash ? (size_t)(slash - path + 1) : 0;
+    snprintf(path + dir_length, sizeof path - dir_length, "libpythonfmu-export.so");
+    inner.library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (inner.library == NULL) {
+        snprintf(load_error, sizeof load_error, "status shim: cannot load %s: %s", path, dlerror());
+        return;
+    }
+#define BIND(name) inner.name = (fmi2##name##TYPE *)dlsym(inner.library, "fmi2" #name)
+    BIND(GetTypesPlatform); BIND(GetVersion); BIND(SetDebugLogging); BIND(Instantiate);
+    BIND(FreeInstance); BIND(SetupExperiment); BIND(EnterInitializationMode);
+    BIND(ExitInitializationMode); BIND(Terminate); BIND(Reset); BIND(GetReal); BIND(GetInteger);
+    BIND(GetBoolean); BIND(GetString); BIND(SetReal); BIND(SetInteger); BIND(SetBoolean);
+    BIND(SetString); BIND(GetFMUstate); BIND(SetFMUstate); BIND(FreeFMUstate);
+    BIND(SerializedFMUstateSize); BIND(SerializeFMUstate); BIND(DeSerializeFMUstate);
+    BIND(GetDirectionalDerivative); BIND(SetRealInputDerivatives); BIND(GetRealOutputDerivatives);
+    BIND(DoStep); BIND(CancelStep); BIND(GetStatus); BIND(GetRealStatus); BIND(GetIntegerStatus);
+    BIND(GetBooleanStatus); BIND(GetStringStatus);
+#undef BIND
+}
+
+static int loaded(void)
+{
+    pthread_once(&load_once, load_inner);
+    return inner.library != NULL;
+}
+
+static void shim_logger(fmi2ComponentEnvironment environment, fmi2String instance_name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...)
+{
+    Shim *shim = (Shim *)environment;
+    if (status >= fmi2Error) shim->error_logged = 1;
+    if (shim->importer.logger == NULL || (status == fmi2OK && !shim->logging_on)) return;
+    va_list args;
+    va_start(args, message);
+    char fixed[1024];
+    char *text = fixed;
+    int length = vsnprintf(fixed, sizeof fixed, message, args);
+    va_end(args);
+    if (length >= (int)sizeof fixed && (text = malloc((size_t)length + 1)) != NULL) {
+        va_start(args, message);
+        vsnprintf(text, (size_t)length + 1, message, args);
+        va_end(args);
+    }
+    shim->importer.logger(shim->importer.componentEnvironment, instance_name, status, category, "%s",
+                          text ? text : fixed);
+    if (text != fixed) free(text);
+}
+
+static void shim_step_finished(fmi2ComponentEnvironment environment, fmi2Status status)
+{
+    Shim *shim = (Shim *)environment;
+    if (shim->importer.stepFinished) shim->importer.stepFinished(shim->importer.componentEnvironment, status);
+}
+
+/* Forward a call on component c and turn a logged error into fmi2Error. */
+#define FORWARD(name, ...)                                                            \
+    do {                                                                              \
+        Shim *shim = (Shim *)c;                                                       \
+        if (shim == NULL || inner.name == NULL) return fmi2Error;                     \
+        shim->error_logged = 0;                                                       \
+        fmi2Status status = inner.name(shim->inner, ##__VA_ARGS__);                   \
+        if (status < fmi2Error && shim->error_logged) status = fmi2Error;             \
+        return status;                                                                \
+    } while (0)
+
+const char *fmi2GetTypesPlatform(void) { return loaded() ? inner.GetTypesPlatform() : fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return loaded() ? inner.GetVersion() : fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instance_name, fmi2Type type, fmi2String guid, fmi2String resources,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging_on)
+{
+    if (!loaded()) {
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, instance_name, fmi2Fatal, "logStatusFatal", "%s",
+                              load_error);
+        else
+            fprintf(stderr, "%s\n", load_error);
+        return NULL;
+    }
+    if (functions == NULL) return NULL;
+    Shim *shim = calloc(1, sizeof *shim);
+    if (shim == NULL) return NULL;
+    shim->importer = *functions;
+    shim->to_inner = *functions;
+    shim->to_inner.logger = shim_logger;
+    shim->to_inner.stepFinished = functions->stepFinished ? shim_step_finished : NULL;
+    shim->to_inner.componentEnvironment = shim;
+    shim->logging_on = logging_on;
+    shim->inner = inner.Instantiate(instance_name, type, guid, resources, &shim->to_inner, visible, fmi2True);
+    if (shim->inner == NULL) {
+        free(shim);
+        return NULL;
+    }
+    return shim;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Shim *shim = (Shim *)c;
+    if (shim == NULL) return;
+    inner.FreeInstance(shim->inner);
+    free(shim);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean logging_on, size_t n, const fmi2String categories[])
+{
+    if (c == NULL) return fmi2Error;
+    ((Shim *)c)->logging_on = logging_on;
+    FORWARD(SetDebugLogging, fmi2True, n, categories);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined, fmi2Real tolerance,
+                               fmi2Real start_time, fmi2Boolean stop_time_defined, fmi2Real stop_time)
+{
+    FORWARD(SetupExperiment, tolerance_defined, tolerance, start_time, stop_time_defined, stop_time);
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { FORWARD(EnterInitializationMode); }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD(ExitInitializationMode); }
+fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(Terminate); }
+fmi2Status fmi2Reset(fmi2Component c) { FORWARD(Reset); }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[])
+{ FORWARD(GetReal, vr, n, value); }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer value[])
+{ FORWARD(GetInteger, vr, n, value); }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[])
+{ FORWARD(GetBoolean, vr, n, value); }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[])
+{ FORWARD(GetString, vr, n, value); }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[])
+{ FORWARD(SetReal, vr, n, value); }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[])
+{ FORWARD(SetInteger, vr, n, value); }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[])
+{ FORWARD(SetBoolean, vr, n, value); }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[])
+{ FORWARD(SetString, vr, n, value); }
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(GetFMUstate, state); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { FORWARD(SetFMUstate, state); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(FreeFMUstate, state); }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+{ FORWARD(SerializedFMUstateSize, state, size); }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+{ FORWARD(SerializeFMUstate, state, bytes, size); }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
+{ FORWARD(DeSerializeFMUstate, bytes, size, state); }
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference unknown[], size_t n_unknown,
+                                        const fmi2ValueReference known[], size_t n_known,
+                                        const fmi2Real dv_known[], fmi2Real dv_unknown[])
+{ FORWARD(GetDirectionalDerivative, unknown, n_unknown, known, n_known, dv_known, dv_unknown); }
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{ FORWARD(SetRealInputDerivatives, vr, n, order, value); }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real value[])
+{ FORWARD(GetRealOutputDerivatives, vr, n, order, value); }
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real step_size, fmi2Boolean no_prior_state)
+{ FORWARD(DoStep, current_time, step_size, no_prior_state); }
+fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(CancelStep); }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Status *value)
+{ FORWARD(GetStatus, kind, value); }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value)
+{ FORWARD(GetRealStatus, kind, value); }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Integer *value)
+{ FORWARD(GetIntegerStatus, kind, value); }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Boolean *value)
+{ FORWARD(GetBooleanStatus, kind, value); }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind kind, fmi2String *value)
+{ FORWARD(GetStringStatus, kind, value); }

@@ -1,0 +1,163 @@
+"""Build the project's FMUs with pythonfmu and complete what pythonfmu leaves out.
+
+For each FMU the slave script and every runtime module of plant_fmu and
+controller_fmu are bundled under names unique to that FMU (``auvcosim_<fmu>``
+and the package ``auvcosim_<fmu>_lib``), because all pythonfmu FMUs in one
+process share one interpreter and import by module name. After pythonfmu has
+written the FMU, the build adds units (UnitDefinitions and ``unit`` attributes)
+and replaces the Linux binary by the status shim that returns fmi2Error.
+"""
+import importlib
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import fmpy
+from pythonfmu import FmuBuilder
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNTIME_PACKAGES = ("plant_fmu", "controller_fmu")
+
+# FMU name -> slave script (package/module)
+FMUS = {
+    "ThirdOrderPlant": "plant_fmu/third_order_plant_slave.py",
+    "AuvPlant": "plant_fmu/auv_plant_slave.py",
+    "OceanCurrent": "plant_fmu/ocean_current_slave.py",
+    "Reference": "plant_fmu/reference_slave.py",
+    "SignDoSmc": "controller_fmu/sign_do_smc_slave.py",
+    "UdeSmc": "controller_fmu/ude_smc_slave.py",
+    "StaSmc": "controller_fmu/sta_smc_slave.py",
+}
+
+# unit -> FMI 2.0 BaseUnit exponents
+BASE_UNITS = {
+    "1": {},
+    "s": {"s": "1"},
+    "1/s": {"s": "-1"},
+    "m": {"m": "1"},
+    "m/s": {"m": "1", "s": "-1"},
+    "m/s2": {"m": "1", "s": "-2"},
+    "rad": {"rad": "1"},
+    "rad/s": {"rad": "1", "s": "-1"},
+    "rad/s2": {"rad": "1", "s": "-2"},
+    "kg/m3": {"kg": "1", "m": "-3"},
+}
+
+_IMPORT = re.compile(r"^(\s*)from (?:plant_fmu|controller_fmu)(\.\w+)? import ", re.MULTILINE)
+_ANY_PROJECT_IMPORT = re.compile(r"^\s*(?:from|import) (?:plant_fmu|controller_fmu)\b", re.MULTILINE)
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+def bundle_name(fmu):
+    return f"auvcosim_{fmu.lower()}"
+
+
+def _rewrite(source, library, origin):
+    text = _IMPORT.sub(lambda m: f"{m.group(1)}from {library}{m.group(2) or ''} import ", source)
+    leftover = _ANY_PROJECT_IMPORT.search(text)
+    if leftover:
+        raise BuildError(f"{origin}: import form {leftover.group(0).strip()!r} cannot be bundled; "
+                         "use 'from <package>[.<module>] import ...'")
+    return text
+
+
+def _runtime_modules():
+    modules = {}
+    for package in RUNTIME_PACKAGES:
+        for path in sorted((ROOT / package).glob("*.py")):
+            if path.name == "__init__.py":
+                continue
+            if path.stem in modules:
+                raise BuildError(f"module name {path.stem!r} exists in two runtime packages")
+            modules[path.stem] = path
+    return modules
+
+
+def compile_shim(directory):
+    """Compile the status shim into directory; returns the path of the library."""
+    compiler = shutil.which("gcc") or shutil.which("cc")
+    if compiler is None:
+        raise BuildError("no C compiler (gcc or cc) found: needed to build the FMUs' status shim")
+    output = Path(directory) / "fmi2_status_shim.so"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    command = [compiler, "-shared", "-fPIC", "-O2", "-I", str(headers), "-o", str(output),
+               str(ROOT / "ssp" / "fmi2_status_shim.c"), "-ldl", "-lpthread"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"compiling the status shim failed: {result.stderr.strip()}")
+    return output
+
+
+def _complete_model_description(xml_bytes):
+    root = ET.fromstring(xml_bytes)
+    units = sorted({real.get("unit") for real in root.iter("Real") if real.get("unit")})
+    unknown = [unit for unit in units if unit not in BASE_UNITS]
+    if unknown:
+        raise BuildError(f"units without a BaseUnit definition: {', '.join(unknown)}")
+    definitions = ET.Element("UnitDefinitions")
+    for unit in units:
+        ET.SubElement(ET.SubElement(definitions, "Unit", name=unit), "BaseUnit", BASE_UNITS[unit])
+    root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _finish(fmu_path, shim):
+    """Rewrite the FMU archive with units and the status shim as its Linux binary."""
+    with zipfile.ZipFile(fmu_path) as archive:
+        entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
+    identifier = fmu_path.stem
+    linux_binary = f"binaries/linux64/{identifier}.so"
+    with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as archive:
+        for info, data in entries:
+            if info.filename == "modelDescription.xml":
+                data = _complete_model_description(data)
+            if info.filename == linux_binary:
+                archive.writestr("binaries/linux64/libpythonfmu-export.so", data)
+                data = shim.read_bytes()
+            archive.writestr(info.filename, data)
+
+
+def build_fmu(fmu, destination, shim):
+    """Build one FMU into destination/<fmu>.fmu and return its path."""
+    script = ROOT / FMUS[fmu]
+    name = bundle_name(fmu)
+    library = f"{name}_lib"
+    with tempfile.TemporaryDirectory(prefix="auvcosim_build_") as temp:
+        temp = Path(temp)
+        package = temp / library
+        package.mkdir()
+        (package / "__init__.py").write_text(f'"""Runtime modules of the {fmu} FMU (bundled copy)."""\n')
+        for stem, path in _runtime_modules().items():
+            (package / f"{stem}.py").write_text(_rewrite(path.read_text(), library, path))
+        slave = temp / f"{name}.py"
+        slave.write_text(_rewrite(script.read_text(), library, script))
+        try:
+            fmu_path = Path(FmuBuilder.build_FMU(
+                slave, dest=Path(destination) / f"{fmu}.fmu", project_files=[package],
+                needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+        finally:
+            for module in [m for m in sys.modules if m == name or m.startswith(library)]:
+                del sys.modules[module]
+            while str(temp) in sys.path:
+                sys.path.remove(str(temp))
+            importlib.invalidate_caches()
+    _finish(fmu_path, shim)
+    return fmu_path
+
+
+def build_all(destination, names=None):
+    """Build the named FMUs (default: all) into destination; returns their paths."""
+    destination = Path(destination)
+    destination.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="auvcosim_shim_") as temp:
+        shim = compile_shim(temp)
+        return [build_fmu(fmu, destination, shim) for fmu in (names or FMUS)]
