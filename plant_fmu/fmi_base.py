@@ -116,7 +116,9 @@ class CosimSlave(Fmi2Slave):
 
     # -- FMI ---------------------------------------------------------------------
     def _error(self, message):
-        self.log(message, Fmi2Status.error)
+        # pythonfmu hands the message to a printf-style logger: escape '%' so that a value
+        # such as a profile name '50%s' is printed, not read as a format directive
+        self.log(message.replace("%", "%%"), Fmi2Status.error)
         return False
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

@@ -1,0 +1,111 @@
+"""Control laws against their equations (12), (16), (18), (21), (26), (31)."""
+import math
+
+import numpy as np
+import pytest
+
+from controller_fmu.laws import (SignDo, SlidingModeController, Sta, Ude, domain_factor,
+                                 equivalent_control, sliding_variable)
+from plant_fmu import paper
+from plant_fmu.auv import diving_matrices, steering_matrices
+
+BENCH_A = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+BENCH_B = (0.0, 0.0, 1.0)
+X = (0.3, -1.2, 0.8)
+XR = (0.1, 0.4, -0.2)
+DXR = (0.05, -0.3, 0.7)
+
+
+def _numpy_u_eq(a, b, s, k, x, xr, dxr):
+    """Eq. (16) written with numpy from the paper."""
+    a, b, s, x, xr, dxr = map(np.array, (a, b, s, x, xr, dxr))
+    sigma = s @ (x - xr)
+    return -(s @ a @ x + k * sigma - s @ dxr) / (s @ b)
+
+
+@pytest.mark.parametrize("a, b, s", [(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK),
+                                     (*steering_matrices(), paper.SURFACE_Y),
+                                     (*diving_matrices(), paper.SURFACE_Z)])
+def test_equivalent_control_is_eq_16(a, b, s):
+    assert sliding_variable(s, X, XR) == pytest.approx(np.dot(s, np.subtract(X, XR)))
+    assert equivalent_control(s, a, b, paper.K, X, XR, DXR) == pytest.approx(
+        _numpy_u_eq(a, b, s, paper.K, X, XR, DXR), rel=1e-12)
+
+
+@pytest.mark.parametrize("a, b, s", [(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK),
+                                     (*diving_matrices(), paper.SURFACE_Z)])
+def test_equivalent_control_gives_sigma_dot_minus_k_sigma(a, b, s):
+    """Eq. (18) with e = e_hat = 0: sigma' = S (A x + B u_eq - dx_r) = -K sigma."""
+    u = equivalent_control(s, a, b, paper.K, X, XR, DXR)
+    x_dot = np.array(a) @ X + np.array(b) * u
+    sigma_dot = np.dot(s, x_dot - np.array(DXR))
+    assert sigma_dot == pytest.approx(-paper.K * sliding_variable(s, X, XR), rel=1e-10)
+
+
+def test_controller_combines_u_eq_and_u_n():
+    a, b = diving_matrices()
+    law = SlidingModeController(a, b, paper.SURFACE_Z, paper.K, SignDo(1.0, "input", np.dot(paper.SURFACE_Z, b)))
+    law.update(*X, *XR, *DXR)
+    assert law.u_eq == pytest.approx(_numpy_u_eq(a, b, paper.SURFACE_Z, paper.K, X, XR, DXR), rel=1e-12)
+    assert law.u == pytest.approx(law.u_eq + law.u_n) and law.e_hat == -law.u_n
+    assert law.sigma == pytest.approx(sliding_variable(paper.SURFACE_Z, X, XR))
+
+
+def test_singular_s_times_b_is_refused():
+    with pytest.raises(ValueError, match="singular"):
+        SlidingModeController(BENCH_A, BENCH_B, (1.0, 1.0, 0.0), 5.0, SignDo(1.0, "input", 1.0))
+
+
+def test_output_limit():
+    law = SlidingModeController(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK, 5.0, SignDo(2.0, "input", 0.2), u_limit=0.5)
+    law.update(10.0, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert law.u == -0.5 and law.u_eq + law.u_n < -0.5
+
+
+@pytest.mark.parametrize("sb", [0.2, -0.0033])
+def test_sign_do_domains(sb):
+    """Eq. (21): w = -K1 sign(sigma); the readings differ in how w reaches S B u_n."""
+    sigma, k1 = 0.7, 2.0
+    sigma_rate = {d: sb * SignDo(k1, d, sb).u_n(sigma) for d in ("sigma", "input", "printed")}
+    assert sigma_rate["sigma"] == pytest.approx(-k1)  # gains act on sigma' directly
+    assert sigma_rate["input"] == pytest.approx(-abs(sb) * k1)  # always opposes sigma
+    assert sigma_rate["printed"] == pytest.approx(-sb * k1)  # pushes sigma away when S B < 0
+    assert SignDo(k1, "input", sb).u_n(0.0) == 0.0
+
+
+def test_sta_is_eq_31():
+    sb, k3, k4, h = -0.0105, 0.2, 5.0, 1e-3
+    sta = Sta(k3, k4, "sigma", sb)
+    for sigma in (0.5, 0.2, -0.1):
+        sta.advance(sigma, h)
+    v = -k4 * h * (1 + 1 - 1)  # v' = -K4 sign(sigma), explicit Euler
+    assert sta.v == pytest.approx(v)
+    sigma = 0.09
+    assert sb * sta.u_n(sigma) == pytest.approx(-k3 * math.sqrt(sigma) + v)
+    assert Sta(k3, k4, "printed", sb).u_n(sigma) == pytest.approx(-k3 * math.sqrt(sigma))
+
+
+def test_ude_is_eq_26():
+    sb, tau, k2, h = 0.2, 0.1, 5.0, 1e-3
+    ude = Ude(tau, k2, sb)
+    for sigma in (1.0, 0.5):
+        ude.advance(sigma, h)
+    integral = h * 1.5
+    assert ude.u_n(0.25) == pytest.approx(-(0.25 + k2 * integral) / (sb * tau))
+
+
+@pytest.mark.parametrize("sb", [0.2, -0.0033])
+def test_ude_estimates_a_constant_disturbance(sb):
+    """Closed sigma loop of eq. (18), K2 = K: e_hat follows e with the filter of eq. (24)."""
+    k, tau, h, e = 5.0, 0.1, 1e-4, 0.8
+    ude, sigma = Ude(tau, k, sb), 0.0
+    for n in range(int(2.0 / h)):
+        u_n = ude.u_n(sigma)
+        ude.advance(sigma, h)
+        sigma += h * (-k * sigma + sb * (e + u_n))
+    assert -ude.u_n(sigma) == pytest.approx(e * (1 - math.exp(-2.0 / tau)), rel=2e-3)
+
+
+def test_unknown_domain_is_named():
+    with pytest.raises(ValueError, match="gain_domain 'weird'"):
+        domain_factor("weird", 1.0)
