@@ -285,3 +285,9 @@ def test_all_fmus_and_two_instances_run_side_by_side(fmu_dir):
     assert instances["ThirdOrderPlant"].get("x3") == [1.0]  # u = d = 0: x3 stays at x3_0
     for instance in (*instances.values(), slow, fast):
         instance.close()
+
+
+def test_variable_reference_is_current():
+    from ssp.fmu_docs import DOC, fmu_reference
+
+    assert DOC.read_text() == fmu_reference(), "docs/fmus.md is stale: run python -m ssp.fmu_docs"
