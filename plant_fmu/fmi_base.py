@@ -67,11 +67,24 @@ class CosimSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.failure = None
         self.start_time = 0.0
+        self.initialized = False
+        # value reference -> attribute name, per FMI type: readable variables, and the
+        # settable ones (inputs and parameters); fixed parameters refuse changes after init
+        self._readable = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
+        self._settable = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
+        self._fixed = set()
 
     # -- declarations -----------------------------------------------------------
     def _declare(self, variable, start):
         setattr(self, variable.local_name, start)
         self.register_variable(variable, nested=False)
+        kind = "Real" if isinstance(variable, Real) else type(variable).__name__
+        reference, name = variable.value_reference, variable.local_name
+        self._readable[kind][reference] = name
+        if variable.causality in (Fmi2Causality.input, Fmi2Causality.parameter):
+            self._settable[kind][reference] = name
+        if variable.variability == Fmi2Variability.fixed:
+            self._fixed.add(name)
 
     def real_parameter(self, name, start, unit, description, tunable=False):
         variability = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
@@ -124,7 +137,54 @@ class CosimSlave(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = start_time
 
+    # -- get and set: pythonfmu's versions raise (fmi2Fatal) on a wrong reference ---------
+    def _get(self, kind, references, convert):
+        names = self._readable[kind]
+        try:
+            return [convert(getattr(self, names[vr])) for vr in references]
+        except KeyError as error:
+            self._error(f"{self.instance_name}: get{kind}: value reference {error.args[0]} is not a {kind} variable")
+            return [convert(0)] * len(references)
+
+    def _set(self, kind, references, values):
+        names = self._settable[kind]
+        for vr, value in zip(references, values):
+            name = names.get(vr)
+            if name is None:
+                self._error(f"{self.instance_name}: set{kind}: value reference {vr} is not a {kind} input "
+                            "or parameter")
+            elif self.initialized and name in self._fixed:
+                self._error(f"{self.instance_name}: parameter {name} is fixed: it cannot change after "
+                            "initialisation")
+            else:
+                setattr(self, name, value)
+
+    def get_real(self, vrs):
+        return self._get("Real", vrs, float)
+
+    def get_integer(self, vrs):
+        return self._get("Integer", vrs, int)
+
+    def get_boolean(self, vrs):
+        return self._get("Boolean", vrs, bool)
+
+    def get_string(self, vrs):
+        return self._get("String", vrs, str)
+
+    def set_real(self, vrs, values):
+        self._set("Real", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("Integer", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("Boolean", vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set("String", vrs, values)
+
     def exit_initialization_mode(self):
+        self.initialized = True
         try:
             self.initialize()
         except ModelError as error:

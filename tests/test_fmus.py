@@ -291,3 +291,21 @@ def test_variable_reference_is_current():
     from ssp.fmu_docs import DOC, fmu_reference
 
     assert DOC.read_text() == fmu_reference(), "docs/fmus.md is stale: run python -m ssp.fmu_docs"
+
+
+def test_wrong_references_and_late_parameter_changes_give_fmi2_error(fmu_dir, capsys):
+    controller = FmuInstance(fmu_dir / "UdeSmc.fmu", **BENCH).initialize()
+    slave, variables = controller.slave, controller.variables
+    checks = [
+        (lambda: slave.setReal([variables["tau"].valueReference], [0.5]), "tau is fixed"),
+        (lambda: slave.setReal([variables["u"].valueReference], [1.0]), "not a Real input or parameter"),
+        (lambda: slave.getReal([9999]), "9999 is not a Real"),
+        (lambda: slave.getInteger([variables["u"].valueReference]), "is not a Integer"),
+    ]
+    for call, message in checks:
+        with pytest.raises(FMICallException) as error:
+            call()
+        assert error.value.status == 3 and message in capsys.readouterr().out
+    controller.step(0.0, 1e-3, x1=0.5)  # the instance is still usable
+    assert controller.get("sigma") == [0.5]
+    controller.close()
