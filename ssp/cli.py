@@ -7,13 +7,10 @@ from pathlib import Path
 
 def _build(args):
     from ssp.fmu_build import build_all
+    from ssp.systems import write_archives
 
     for path in build_all(args.out):
         print(path)
-    try:
-        from ssp.systems import write_archives
-    except ImportError:
-        return
     for path in write_archives(args.out):
         print(path)
 

@@ -1,0 +1,228 @@
+"""Every co-simulated system, in one table: the single source of truth of their numbers.
+
+A system is named ``<plant>-<current>-<controller>``. The paper's numbers come from
+plant_fmu.paper, plant_fmu.nps_auv2, plant_fmu.third_order and plant_fmu.auv; the
+.ssd files under ssp/systems/ and in the .ssp archives are generated from this table
+by ssp.systems (and a test checks the committed ones against it).
+
+- ``benchmark-<slow|fast>-<signdo|ude|sta>``: the third-order plant of eq. (32)
+  under the disturbances of section 3.2.4, one controller on the benchmark's
+  A, B, S = [1 0.96 0.2]; 40 s at h = 1e-4 (the benchmark's claims need h = 1e-4).
+- ``auv-<slow|fast1|fast2>-<signdo|ude|sta>``: the NPS AUV II planes with 20 %
+  hydrodynamic uncertainty under the currents (49)-(51) on both planes, one
+  controller per plane (steering: A_y, b_y, S_y; diving: A_z, b_z, S_z); 100 s at
+  h = 1e-3.
+- mixed systems, derived by :func:`swap_controller`, e.g. ``auv-fast2-mixed``.
+
+Component order is the Gauss-Seidel order a master uses by default: plant,
+current, reference, then the controllers (the ideal sampled loop u_k = f(x_k, r_k)).
+"""
+import math
+from dataclasses import dataclass, replace
+from fractions import Fraction
+
+from plant_fmu import paper, third_order
+from plant_fmu.auv import diving_matrices, steering_matrices
+
+# Section 6: "20 % uncertainty in hydrodynamic parameters", applied to the plant
+# only (every coefficient scaled by 1 + p; the controllers keep the nominal model).
+AUV_UNCERTAINTY = 0.2
+
+BENCHMARK_EXPERIMENT = (0.0, 40.0, 1e-4)  # start [s], stop [s], step [s]: section 3.2.4 figures
+AUV_EXPERIMENT = (0.0, 100.0, 1e-3)  # section 6 figures
+
+CONTROLLER_FMUS = {"signdo": "SignDoSmc", "ude": "UdeSmc", "sta": "StaSmc"}
+CONTROLLER_TITLES = {"signdo": "signDO-SMC (21)", "ude": "UDE-SMC (26)", "sta": "STA-SMC (31)"}
+
+# Observer parameters of each controller, per plant family. The gain domains are
+# the readings under which the paper's claims hold (design notes: K1 in input
+# units, STA gains acting on sigma through (S B)^-1).
+OBSERVER_PARAMETERS = {
+    "benchmark": {
+        "signdo": (("K1", paper.K1_BENCHMARK), ("gain_domain", "input")),
+        "ude": (("tau", paper.TAU), ("K2", paper.K2)),
+        "sta": (("K3", paper.K3), ("K4", paper.K4), ("gain_domain", "sigma")),
+    },
+    "auv": {
+        "signdo": (("K1", paper.K1), ("gain_domain", "input")),
+        "ude": (("tau", paper.TAU), ("K2", paper.K2)),
+        "sta": (("K3", paper.K3), ("K4", paper.K4), ("gain_domain", "sigma")),
+    },
+}
+
+# Current profile names of the OceanCurrent FMU (plant_fmu.paper.PROFILES), per system tag.
+BENCHMARK_CURRENTS = {"slow": ("slow", "slow disturbance"), "fast": ("benchmark_fast", "fast disturbance")}
+AUV_CURRENTS = {"slow": ("slow", "slow current (49)"),
+                "fast1": ("fast1", "fast current (50)"),
+                "fast2": ("fast2", "fast current (51)")}
+
+STEERING_STATES = ("v", "r", "psi")
+DIVING_STATES = ("q", "theta", "z")
+
+
+@dataclass(frozen=True)
+class Component:
+    """One FMU instance: its element name, FMU name and bound parameters (in binding order).
+
+    ``controller`` is the key of CONTROLLER_FMUS for controller components, else None.
+    """
+
+    name: str
+    fmu: str
+    parameters: tuple = ()
+    controller: str | None = None
+
+    @property
+    def source(self):
+        """The component's URI inside the .ssp archive."""
+        return f"resources/{self.fmu}.fmu"
+
+
+@dataclass(frozen=True)
+class System:
+    """A system structure: components in Gauss-Seidel order, connections, default experiment.
+
+    connections: (start element, start connector, end element, end connector).
+    family: "benchmark" or "auv", the key of OBSERVER_PARAMETERS the controllers take
+    their gains from; current: the key of BENCHMARK_CURRENTS or AUV_CURRENTS.
+    """
+
+    name: str
+    family: str
+    current: str
+    components: tuple
+    connections: tuple
+    start_time: float
+    stop_time: float
+    step_size: float
+
+    @property
+    def description(self):
+        """One line: plant, disturbance and controllers."""
+        controllers = {c.name: c.controller for c in self.components if c.controller is not None}
+        if self.family == "benchmark":
+            profile, text = BENCHMARK_CURRENTS[self.current]
+            return (f"Third-order benchmark (32), {text} d = {sinusoid_text(*paper.PROFILES[profile])}, "
+                    f"{CONTROLLER_TITLES[controllers['controller']]}")
+        steering, diving = controllers["steering"], controllers["diving"]
+        if steering == diving:
+            control = CONTROLLER_TITLES[steering]
+        else:
+            control = f"{CONTROLLER_TITLES[steering]} steering, {CONTROLLER_TITLES[diving]} diving"
+        profile, text = AUV_CURRENTS[self.current]
+        return (f"NPS AUV II planes, {AUV_UNCERTAINTY:.0%} uncertainty, {text} "
+                f"d = {sinusoid_text(*paper.PROFILES[profile])}, {control}")
+
+    def component(self, name):
+        for component in self.components:
+            if component.name == name:
+                return component
+        raise KeyError(f"system {self.name!r} has no component {name!r} "
+                       f"(components: {', '.join(c.name for c in self.components)})")
+
+
+def sinusoid_text(bias, amplitude, omega, phase):
+    """bias + amplitude sin(omega t + phase) as text, e.g. '5 sin(1.2 t)'; phase in multiples of pi."""
+    turns = Fraction(phase / math.pi).limit_denominator(12)
+    phase_text = ""
+    if turns:
+        sign = "-" if turns < 0 else "+"
+        numerator = "" if abs(turns.numerator) == 1 else f"{abs(turns.numerator)} "
+        phase_text = f" {sign} {numerator}pi" + (f"/{turns.denominator}" if turns.denominator != 1 else "")
+    gain = "" if amplitude == 1.0 else f"{amplitude:g} "
+    offset = f"{bias:g} + " if bias else ""
+    rate = "t" if omega == 1.0 else f"{omega:g} t"
+    return f"{offset}{gain}sin({rate}{phase_text})"
+
+
+def plane_parameters(a, b, s):
+    """Nominal model and surface of a controller: A11..A33, B1..B3, S1..S3 and K of eq. (16)."""
+    values = [(f"A{i + 1}{j + 1}", a[i][j]) for i in range(3) for j in range(3)]
+    values += [(f"B{i + 1}", b[i]) for i in range(3)]
+    values += [(f"S{i + 1}", s[i]) for i in range(3)]
+    values.append(("K", paper.K))
+    return tuple(values)
+
+
+def controller_component(name, controller, family, plane):
+    """A controller FMU instance: plane parameters, then the observer's parameters."""
+    if controller not in CONTROLLER_FMUS:
+        raise ValueError(f"unknown controller {controller!r}: choose one of {', '.join(CONTROLLER_FMUS)}")
+    return Component(name, CONTROLLER_FMUS[controller], plane + OBSERVER_PARAMETERS[family][controller],
+                     controller)
+
+
+def _benchmark(current, controller):
+    profile = BENCHMARK_CURRENTS[current][0]
+    plane = plane_parameters(third_order.A, third_order.B, paper.SURFACE_BENCHMARK)
+    components = (
+        Component("plant", "ThirdOrderPlant"),
+        Component("current", "OceanCurrent", (("profile_y", profile),)),
+        controller_component("controller", controller, "benchmark", plane),
+    )
+    connections = tuple(("plant", x, "controller", x) for x in ("x1", "x2", "x3")) + (
+        ("controller", "u", "plant", "u"),
+        ("current", "d_y", "plant", "d"),
+    )
+    start, stop, step = BENCHMARK_EXPERIMENT
+    return System(f"benchmark-{current}-{controller}", "benchmark", current, components, connections, start, stop, step)
+
+
+def _auv(current, controller):
+    profile = AUV_CURRENTS[current][0]
+    a_y, b_y = steering_matrices()
+    a_z, b_z = diving_matrices()
+    surfaces = tuple((f"S_y{i + 1}", s) for i, s in enumerate(paper.SURFACE_Y)) + tuple(
+        (f"S_z{i + 1}", s) for i, s in enumerate(paper.SURFACE_Z))
+    components = (
+        Component("plant", "AuvPlant", (("uncertainty", AUV_UNCERTAINTY),) + surfaces),
+        Component("current", "OceanCurrent", (("profile_y", profile), ("profile_z", profile))),
+        Component("reference", "Reference"),
+        controller_component("steering", controller, "auv", plane_parameters(a_y, b_y, paper.SURFACE_Y)),
+        controller_component("diving", controller, "auv", plane_parameters(a_z, b_z, paper.SURFACE_Z)),
+    )
+    connections = []
+    for plane, states, fin, disturbance in (("steering", STEERING_STATES, "delta_r", "d_y"),
+                                            ("diving", DIVING_STATES, "delta_s", "d_z")):
+        for i, state in enumerate(states, start=1):
+            connections.append(("plant", state, plane, f"x{i}"))
+            connections.append(("reference", f"{state}_r", plane, f"x_r{i}"))
+            connections.append(("reference", f"d{state}_r", plane, f"dx_r{i}"))
+        connections.append((plane, "u", "plant", fin))
+        connections.append(("current", disturbance, "plant", disturbance))
+    start, stop, step = AUV_EXPERIMENT
+    return System(f"auv-{current}-{controller}", "auv", current, components, tuple(connections), start, stop, step)
+
+
+def swap_controller(system, component, controller):
+    """The system with ``component`` running ``controller`` instead: new FMU, new observer parameters.
+
+    The component keeps its name, its plane parameters (A, B, S, K) and its
+    connections (all controller FMUs share one interface); nothing else changes
+    but the system's name (and so its description). The name becomes
+    ``<plant>-<current>-<controller>``, or ``-mixed`` when the controllers differ.
+    """
+    old = system.component(component)
+    if old.controller is None:
+        raise ValueError(f"component {component!r} of {system.name!r} is a {old.fmu}, not a controller")
+    observer_names = {name for name, _ in OBSERVER_PARAMETERS[system.family][old.controller]}
+    plane = tuple((name, value) for name, value in old.parameters if name not in observer_names)
+    new = controller_component(old.name, controller, system.family, plane)
+    components = tuple(new if c.name == component else c for c in system.components)
+    controllers = [c.controller for c in components if c.controller is not None]
+    tag = controllers[0] if len(set(controllers)) == 1 else "mixed"
+    return replace(system, name=f"{system.family}-{system.current}-{tag}", components=components)
+
+
+def _table():
+    systems = [_benchmark(current, controller) for current in BENCHMARK_CURRENTS for controller in CONTROLLER_FMUS]
+    systems += [_auv(current, controller) for current in AUV_CURRENTS for controller in CONTROLLER_FMUS]
+    # The mixed case: STA-SMC on the diving plane, UDE-SMC on steering, under the fastest current.
+    systems.append(swap_controller(_auv("fast2", "sta"), "steering", "ude"))
+    table = {system.name: system for system in systems}
+    if len(table) != len(systems):
+        raise RuntimeError("two systems in the table share a name")
+    return table
+
+
+SYSTEMS = _table()

@@ -1,0 +1,222 @@
+"""SSP 1.0 system structures (.ssd) and archives (.ssp) generated from ssp.scenarios.
+
+Conventions (the importers this project targets are fmpy's SSD reader, OSP
+libcosim and Ecos; see their readers' behaviour below):
+
+- ``SystemStructure.ssd`` with ``version="1.0"`` and exactly the prefixes ``ssd:``,
+  ``ssc:``, ``ssv:`` and ``osp:``, all declared on the root element: libcosim
+  (boost property_tree) and Ecos (pugixml) match element names as literal strings
+  such as ``"ssd:Component"``, so any other prefix makes them see nothing.
+- Inside the System: Elements, then Connections (the system itself has no
+  Connectors and no ParameterBindings; inside each Component: Connectors, then
+  ParameterBindings, as the XSD orders them).
+- Every Component lists every variable of its FMU as a Connector, typed
+  (``ssc:Real`` with the FMU's unit, ``ssc:Integer``, ``ssc:Boolean``, ``ssc:String``)
+  and with ``kind`` equal to the variable's causality (input, output, parameter).
+  The units used are defined once in ``ssd:Units``.
+- Parameters are bound per Component by ONE ParameterBinding holding an inline
+  ``ssv:ParameterSet`` named :data:`PARAMETER_SET`. Inline rather than a .ssv
+  under resources/: all three readers load both forms identically (libcosim's
+  ssp_parser and Ecos' ssp.cpp read ``ssd:ParameterValues/ssv:ParameterSet`` or the
+  file named by ``source``; fmpy's read_ssd too), and inline keeps each system in one
+  self-contained file that a reader (or the project's master) parses in one go.
+  libcosim applies the first parameter set of every component by default; Ecos
+  applies a parameter set only when asked for it by name, hence one name for all
+  components: ``EcosSimulation.init(parameter_set=PARAMETER_SET)``.
+- Component sources are ``resources/<Fmu>.fmu``. The element order is the
+  Gauss-Seidel order of the table (plant, current, reference, controllers).
+- DefaultExperiment carries startTime and stopTime; the communication step, which
+  SSP 1.0 has no attribute for, is the OSP annotation
+  ``osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize`` that libcosim reads (it
+  crashes on load without a step size).
+
+The XML is written with lxml because it keeps the namespace prefixes exactly as
+declared (``nsmap`` on the root; xml.etree's prefixes are process-global state and
+it renames undeclared ones to ns0, ns1, ...), pretty-prints deterministically so the
+committed sources can be compared byte for byte, and is what validates them
+against the SSP XSDs.
+"""
+import functools
+import importlib
+import os
+import zipfile
+from pathlib import Path
+
+from fmpy import read_model_description
+from lxml import etree
+
+from ssp import fmu_build
+from ssp.scenarios import SYSTEMS
+
+NAMESPACES = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+OSP_ANNOTATION = "com.opensimulationplatform"
+PARAMETER_SET = "default"
+SSD_NAME = "SystemStructure.ssd"
+SOURCES = Path(__file__).resolve().parent / "systems"
+FMI_TYPES = ("Real", "Integer", "Boolean", "String")
+
+
+class SystemStructureError(ValueError):
+    """A system of the table does not fit its FMUs; the message names the culprit."""
+
+
+def _tag(prefix, name):
+    return f"{{{NAMESPACES[prefix]}}}{name}"
+
+
+def _sub(parent, prefix, tag, **attributes):
+    return etree.SubElement(parent, _tag(prefix, tag), attributes)
+
+
+@functools.lru_cache(maxsize=None)
+def fmu_interface(fmu):
+    """{variable: (causality, type, unit or None)} of an FMU, in declaration order.
+
+    Read from the slave class the FMU is built from (ssp.fmu_build.FMUS), so the
+    sources can be generated without building; write_archives checks the built FMUs
+    against it.
+    """
+    if fmu not in fmu_build.FMUS:
+        raise SystemStructureError(f"unknown FMU {fmu!r}: the build knows {', '.join(fmu_build.FMUS)}")
+    module = importlib.import_module(fmu_build.FMUS[fmu].removesuffix(".py").replace("/", "."))
+    description = getattr(module, fmu)(instance_name=fmu).to_xml()
+    interface = {}
+    for variable in description.iter("ScalarVariable"):
+        (kind,) = [child for child in variable if child.tag in FMI_TYPES]
+        interface[variable.get("name")] = (variable.get("causality", "local"), kind.tag, kind.get("unit"))
+    return interface
+
+
+def _value_text(fmu, name, kind, value):
+    """The ssv value attribute of a bound parameter, checked against the FMU's type."""
+    ok = {"Real": isinstance(value, (int, float)) and not isinstance(value, bool),
+          "Integer": isinstance(value, int) and not isinstance(value, bool),
+          "Boolean": isinstance(value, bool), "String": isinstance(value, str)}[kind]
+    if not ok:
+        raise SystemStructureError(f"{fmu}.{name} is {kind} but the table binds {value!r}")
+    if kind == "Real":
+        return repr(float(value))
+    if kind == "Boolean":
+        return "true" if value else "false"
+    return str(value)
+
+
+def _component(elements, component):
+    interface = fmu_interface(component.fmu)
+    node = _sub(elements, "ssd", "Component", name=component.name, source=component.source)
+    connectors = _sub(node, "ssd", "Connectors")
+    for name, (causality, kind, unit) in interface.items():
+        if causality not in ("input", "output", "parameter"):
+            continue
+        connector = _sub(connectors, "ssd", "Connector", name=name, kind=causality)
+        _sub(connector, "ssc", kind, **({"unit": unit} if unit else {}))
+    if component.parameters:
+        binding = _sub(_sub(node, "ssd", "ParameterBindings"), "ssd", "ParameterBinding")
+        parameter_set = _sub(_sub(binding, "ssd", "ParameterValues"), "ssv", "ParameterSet",
+                             version="1.0", name=PARAMETER_SET)
+        parameters = _sub(parameter_set, "ssv", "Parameters")
+        for name, value in component.parameters:
+            causality, kind, _ = interface.get(name, (None, None, None))
+            if causality != "parameter":
+                raise SystemStructureError(f"component {component.name!r}: {component.fmu} has no parameter {name!r}")
+            _sub(_sub(parameters, "ssv", "Parameter", name=name), "ssv", kind,
+                 value=_value_text(component.fmu, name, kind, value))
+
+
+def _check_connection(system, start, start_connector, end, end_connector):
+    for element, connector, causality in ((start, start_connector, "output"), (end, end_connector, "input")):
+        interface = fmu_interface(system.component(element).fmu)
+        if interface.get(connector, (None,))[0] != causality:
+            raise SystemStructureError(f"system {system.name!r}: {element}.{connector} is not an {causality} "
+                              f"of {system.component(element).fmu}")
+
+
+def system_document(system):
+    """The SystemStructureDescription element of one system of the table."""
+    root = etree.Element(_tag("ssd", "SystemStructureDescription"), nsmap=NAMESPACES,
+                         name=system.name, version="1.0", generationTool="auv-cosim")
+    node = _sub(root, "ssd", "System", name=system.name, description=system.description)
+    elements = _sub(node, "ssd", "Elements")
+    for component in system.components:
+        _component(elements, component)
+    connections = _sub(node, "ssd", "Connections")
+    for start, start_connector, end, end_connector in system.connections:
+        _check_connection(system, start, start_connector, end, end_connector)
+        _sub(connections, "ssd", "Connection", startElement=start, startConnector=start_connector,
+             endElement=end, endConnector=end_connector)
+    units = sorted({fmu_interface(c.fmu)[name][2] for c in system.components for name in fmu_interface(c.fmu)}
+                   - {None})
+    unit_definitions = _sub(root, "ssd", "Units")
+    for unit in units:
+        _sub(_sub(unit_definitions, "ssc", "Unit", name=unit), "ssc", "BaseUnit", **fmu_build.BASE_UNITS[unit])
+    experiment = _sub(root, "ssd", "DefaultExperiment",
+                      startTime=repr(float(system.start_time)), stopTime=repr(float(system.stop_time)))
+    annotation = _sub(_sub(experiment, "ssd", "Annotations"), "ssc", "Annotation", type=OSP_ANNOTATION)
+    _sub(_sub(annotation, "osp", "Algorithm"), "osp", "FixedStepAlgorithm",
+         baseStepSize=repr(float(system.step_size)))
+    return root
+
+
+def ssd_bytes(system):
+    """The SystemStructure.ssd of a system, as written to the sources and archives."""
+    return etree.tostring(system_document(system), pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def _system(name):
+    if name not in SYSTEMS:
+        raise SystemStructureError(f"unknown system {name!r}; 'auv-cosim list' shows the systems")
+    return SYSTEMS[name]
+
+
+def write_sources(directory=SOURCES):
+    """Write <system>.ssd for every system into directory (default ssp/systems); returns the paths."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for system in SYSTEMS.values():
+        path = directory / f"{system.name}.ssd"
+        path.write_bytes(ssd_bytes(system))
+        paths.append(path)
+    return paths
+
+
+def check_fmu(fmu_path, fmu):
+    """Raise SystemStructureError unless the built FMU has exactly the interface the sources declare."""
+    built = {v.name: (v.causality, v.type, v.unit) for v in read_model_description(str(fmu_path)).modelVariables}
+    if built != fmu_interface(fmu):
+        raise SystemStructureError(f"{fmu_path} does not match the FMU sources: rebuild it with 'auv-cosim build'")
+
+
+def write_archive(name, fmus_dir):
+    """Write fmus_dir/<name>.ssp: the .ssd at the root and the FMUs it uses under resources/."""
+    system = _system(name)
+    fmus_dir = Path(fmus_dir)
+    fmus = list(dict.fromkeys(c.fmu for c in system.components))
+    for fmu in fmus:
+        path = fmus_dir / f"{fmu}.fmu"
+        if not path.is_file():
+            raise SystemStructureError(f"{path} is missing: build the FMUs first ('auv-cosim build')")
+        check_fmu(path, fmu)
+    target = fmus_dir / f"{name}.ssp"
+    partial = target.with_name(target.name + ".partial")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(SSD_NAME, ssd_bytes(system))
+        for fmu in fmus:
+            archive.write(fmus_dir / f"{fmu}.fmu", f"resources/{fmu}.fmu")
+    os.replace(partial, target)
+    return target
+
+
+def write_archives(fmus_dir):
+    """Write <system>.ssp for every system into fmus_dir, from the FMUs built there; returns the paths."""
+    return [write_archive(name, fmus_dir) for name in SYSTEMS]
+
+
+def list_systems():
+    """[(name, one-line description)] of every system, for 'auv-cosim list'."""
+    return [(system.name, system.description) for system in SYSTEMS.values()]
