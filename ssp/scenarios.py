@@ -7,11 +7,11 @@ by ssp.systems (and a test checks the committed ones against it).
 
 - ``benchmark-<slow|fast>-<signdo|ude|sta>``: the third-order plant of eq. (32)
   under the disturbances of section 3.2.4, one controller on the benchmark's
-  A, B, S = [1 0.96 0.2]; 40 s at h = 1e-4 (the benchmark's claims need h = 1e-4).
+  A, B and surface S; 40 s at h = 1e-4.
 - ``auv-<slow|fast1|fast2>-<signdo|ude|sta>``: the NPS AUV II planes with 20 %
   hydrodynamic uncertainty under the currents (49)-(51) on both planes, one
-  controller per plane (steering: A_y, b_y, S_y; diving: A_z, b_z, S_z); 100 s at
-  h = 1e-3.
+  controller per plane (steering: A_y, b_y, S_y; diving: A_z, b_z, S_z), the
+  reference FMU's default trajectories; 100 s at h = 1e-3.
 - mixed systems, derived by :func:`swap_controller`, e.g. ``auv-fast2-mixed``.
 
 Component order is the Gauss-Seidel order a master uses by default: plant,
@@ -28,27 +28,31 @@ from plant_fmu.auv import diving_matrices, steering_matrices
 # only (every coefficient scaled by 1 + p; the controllers keep the nominal model).
 AUV_UNCERTAINTY = 0.2
 
-BENCHMARK_EXPERIMENT = (0.0, 40.0, 1e-4)  # start [s], stop [s], step [s]: section 3.2.4 figures
-AUV_EXPERIMENT = (0.0, 100.0, 1e-3)  # section 6 figures
+# (start, stop, communication step) [s]. The benchmark's claims (every controller
+# below 1e-3 under the slow disturbance, only STA under the fast one) need h = 1e-4:
+# at h = 1e-3 STA ends at max|x| = 3.3e-3 instead of 6.1e-5 (ZOH-sampled controller).
+BENCHMARK_EXPERIMENT = (0.0, 40.0, 1e-4)  # section 3.2.4, figs. 4-9
+AUV_EXPERIMENT = (0.0, 100.0, 1e-3)  # section 6, figs. 11-16
 
 CONTROLLER_FMUS = {"signdo": "SignDoSmc", "ude": "UdeSmc", "sta": "StaSmc"}
 CONTROLLER_TITLES = {"signdo": "signDO-SMC (21)", "ude": "UDE-SMC (26)", "sta": "STA-SMC (31)"}
 
-# Observer parameters of each controller, per plant family. The gain domains are
-# the readings under which the paper's claims hold (design notes: K1 in input
-# units, STA gains acting on sigma through (S B)^-1).
-OBSERVER_PARAMETERS = {
-    "benchmark": {
-        "signdo": (("K1", paper.K1_BENCHMARK), ("gain_domain", "input")),
+
+def _observer_parameters(k1):
+    """Observer parameters of each controller FMU; only signDO's K1 differs between the plants.
+
+    The gain domains are the readings under which the paper's claims hold: K1 in
+    input units; the STA gains act on sigma through (S B)^-1 (without it, STA under
+    5 sin(1.2 t) ends at max|x| = 0.07 instead of 6e-5 on the benchmark).
+    """
+    return {
+        "signdo": (("K1", k1), ("gain_domain", "input")),
         "ude": (("tau", paper.TAU), ("K2", paper.K2)),
         "sta": (("K3", paper.K3), ("K4", paper.K4), ("gain_domain", "sigma")),
-    },
-    "auv": {
-        "signdo": (("K1", paper.K1), ("gain_domain", "input")),
-        "ude": (("tau", paper.TAU), ("K2", paper.K2)),
-        "sta": (("K3", paper.K3), ("K4", paper.K4), ("gain_domain", "sigma")),
-    },
-}
+    }
+
+
+OBSERVER_PARAMETERS = {"benchmark": _observer_parameters(paper.K1_BENCHMARK), "auv": _observer_parameters(paper.K1)}
 
 # Current profile names of the OceanCurrent FMU (plant_fmu.paper.PROFILES), per system tag.
 BENCHMARK_CURRENTS = {"slow": ("slow", "slow disturbance"), "fast": ("benchmark_fast", "fast disturbance")}
@@ -114,6 +118,7 @@ class System:
                 f"d = {sinusoid_text(*paper.PROFILES[profile])}, {control}")
 
     def component(self, name):
+        """The component called name; KeyError listing the components otherwise."""
         for component in self.components:
             if component.name == name:
                 return component

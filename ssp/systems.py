@@ -220,3 +220,8 @@ def write_archives(fmus_dir):
 def list_systems():
     """[(name, one-line description)] of every system, for 'auv-cosim list'."""
     return [(system.name, system.description) for system in SYSTEMS.values()]
+
+
+if __name__ == "__main__":  # python -m ssp.systems: regenerate the committed sources
+    for written in write_sources():
+        print(written)

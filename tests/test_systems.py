@@ -225,7 +225,7 @@ def test_committed_sources_are_what_the_table_generates(tmp_path):
     committed = {path.name: path.read_bytes() for path in systems.SOURCES.iterdir()}
     assert set(committed) == set(generated) == {f"{name}.ssd" for name in EXPECTED_NAMES}
     stale = [name for name in generated if committed[name] != generated[name]]
-    assert not stale, f"regenerate with ssp.systems.write_sources(): {stale}"
+    assert not stale, f"regenerate with python -m ssp.systems: {stale}"
 
 
 def _without(root, component_name):
