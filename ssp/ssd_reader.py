@@ -29,8 +29,8 @@ NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-    "osp": "https://opensimulationplatform.com/SSP/OSPAnnotations",
 }
+OSP_ANNOTATION = "com.opensimulationplatform"  # the namespace URI of osp: is matched by local names
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 SSD_NAME = "SystemStructure.ssd"
@@ -213,10 +213,12 @@ def _connectors(element):
 def _step_size(experiment, label):
     if experiment is None:
         return None
-    algorithm = experiment.find(
-        "ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
-    if algorithm is None:
+    found = experiment.xpath(
+        "ssd:Annotations/ssc:Annotation[@type=$kind]/*[local-name()='Algorithm']/*[local-name()='FixedStepAlgorithm']",
+        namespaces=NS, kind=OSP_ANNOTATION)
+    if not found:
         return None
+    algorithm = found[0]
     return _float(algorithm.get("baseStepSize"), f"{label}: osp:FixedStepAlgorithm baseStepSize")
 
 
