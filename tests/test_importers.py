@@ -13,15 +13,20 @@ crash of a native importer fails a test instead of killing pytest.
 """
 import shutil
 import subprocess
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
+from lxml import etree
+from pythonfmu import FmuBuilder
 
 from plant_fmu import paper, third_order
 from ssp import importers
+from ssp.master import simulate
 from ssp.scenarios import OBSERVER_PARAMETERS, plane_parameters
+from ssp.systems import NAMESPACES, OSP_ANNOTATION, PARAMETER_SET
 
 ROOT = Path(__file__).resolve().parent.parent
 C_HOST_SOURCE = ROOT / "tests" / "c_host" / "fmi2_host.c"
@@ -225,3 +230,306 @@ def test_c_host_without_libpython_fails_cleanly(c_host, fmu_dir, tmp_path):
                       arguments["input_rows"], arguments["outputs"], tmp_path, environment)
     assert run.returncode == 1, run.stderr
     assert "undefined symbol" in run.stderr and "fmi2Instantiate failed" in run.stderr
+
+
+# -- .ssp archives in libcosim and Ecos -------------------------------------------------
+# Both tools step every FMU from the outputs of the previous communication point
+# (fixed-step Jacobi), so they are compared with the project's master run with
+# coupling="jacobi". They initialise alike, and unlike the master: outputs read
+# during initialization mode are propagated to the inputs, then all FMUs exit
+# initialization mode (libcosim: in parallel), then the outputs are propagated
+# once more. A controller computes its first output when it exits initialization
+# mode, so under libcosim and Ecos it sees the other FMUs' outputs as they read in
+# initialization mode (for pythonfmu slaves: their start values), under the master
+# the outputs after initialisation of the components before it.
+SSP_STOP = 3.0
+SSP_STEP = 1e-3
+
+
+def _ssp_runs(path, names):
+    """Trajectories of names from the master (both couplings), libcosim and Ecos; rows at t = h .. stop."""
+    runs = {coupling: simulate(path, stop_time=SSP_STOP, step=SSP_STEP, coupling=coupling, outputs=names)[1:]
+            for coupling in ("jacobi", "gauss-seidel")}
+    runs["libcosim"] = importers.run_isolated(importers.run_ssp_libcosim, str(path), SSP_STOP, SSP_STEP, names)
+    runs["ecos"] = importers.run_isolated(importers.run_ssp_ecos, str(path), SSP_STOP, SSP_STEP, names)
+    return runs
+
+
+def _max_difference(a, b, name):
+    return float(np.max(np.abs(a[name] - b[name])))
+
+
+def _rms_difference(a, b, name):
+    return float(np.sqrt(np.mean((a[name] - b[name]) ** 2)))
+
+
+BENCHMARK_STATES = ("plant.x1", "plant.x2", "plant.x3")
+
+
+@pytest.fixture(scope="module")
+def benchmark_runs(fmu_dir):
+    return _ssp_runs(fmu_dir / "benchmark-slow-sta.ssp", list(BENCHMARK_STATES) + ["controller.u"])
+
+
+@pytest.mark.parametrize("tool", ["libcosim", "ecos"])
+def test_benchmark_archive_in_tool_equals_master_jacobi(benchmark_runs, tool):
+    ours, theirs = benchmark_runs["jacobi"], benchmark_runs[tool]
+    np.testing.assert_allclose(theirs["time"], ours["time"], rtol=0, atol=1e-12)
+    # The benchmark's initial outputs equal the FMUs' start values (x0 = [1 1 1], d(0) = 0),
+    # so both initialisations agree and only rounding differs: measured <= 3e-15 on
+    # the states, <= 3e-13 on u (|u| ~ 10; STA's sqrt|sigma| is steep near sigma = 0).
+    for name in BENCHMARK_STATES:
+        assert _max_difference(theirs, ours, name) <= 1e-12, name
+        assert abs(theirs[name][-1] - ours[name][-1]) <= 1e-12, name
+    assert _max_difference(theirs, ours, "controller.u") <= 1e-10
+
+
+@pytest.mark.parametrize("tool", ["libcosim", "ecos"])
+def test_benchmark_archive_in_tool_is_not_gauss_seidel(benchmark_runs, tool):
+    """The comparison can tell the schemes apart: the one-step loop delay of Jacobi is visible."""
+    assert _rms_difference(benchmark_runs[tool], benchmark_runs["gauss-seidel"], "plant.x1") > 1e-4
+
+
+AUV_STEERING = ("plant.v", "plant.r", "plant.psi", "steering.u")
+AUV_DIVING = ("plant.q", "plant.theta", "plant.z", "diving.u")
+AUV_SYSTEM = "auv-slow-sta"
+
+
+def _with_parameter(source, target, component, name, kind, value):
+    """A copy of the .ssp source with one more parameter bound on one component."""
+    with zipfile.ZipFile(source) as archive:
+        entries = {info.filename: archive.read(info.filename) for info in archive.infolist()}
+    root = etree.fromstring(entries["SystemStructure.ssd"])
+    namespaces = {"ssd": NAMESPACES["ssd"], "ssv": NAMESPACES["ssv"]}
+    (element,) = root.xpath(f"//ssd:Component[@name='{component}']", namespaces=namespaces)
+    parameters = element.find("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/ssv:ParameterSet/"
+                              "ssv:Parameters", namespaces)
+    if parameters is None:
+        binding = etree.SubElement(etree.SubElement(element, f"{{{NAMESPACES['ssd']}}}ParameterBindings"),
+                                   f"{{{NAMESPACES['ssd']}}}ParameterBinding")
+        parameter_set = etree.SubElement(etree.SubElement(binding, f"{{{NAMESPACES['ssd']}}}ParameterValues"),
+                                         f"{{{NAMESPACES['ssv']}}}ParameterSet", version="1.0", name=PARAMETER_SET)
+        parameters = etree.SubElement(parameter_set, f"{{{NAMESPACES['ssv']}}}Parameters")
+    parameter = etree.SubElement(parameters, f"{{{NAMESPACES['ssv']}}}Parameter", name=name)
+    etree.SubElement(parameter, f"{{{NAMESPACES['ssv']}}}{kind}", value=str(value))
+    entries["SystemStructure.ssd"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
+        for filename, data in entries.items():
+            archive.writestr(filename, data)
+    return target
+
+
+@pytest.fixture(scope="module")
+def auv_runs(fmu_dir):
+    return _ssp_runs(fmu_dir / f"{AUV_SYSTEM}.ssp", list(AUV_STEERING + AUV_DIVING))
+
+
+def test_auv_archive_libcosim_equals_ecos(auv_runs):
+    """Same scheme, same initialisation: libcosim and Ecos agree on every trajectory."""
+    for name in AUV_STEERING + AUV_DIVING:
+        tolerance = 1e-10 if name.endswith(".u") else 1e-12  # measured 4e-12 on u (|u| ~ 30), 2e-14 on states
+        assert _max_difference(auv_runs["libcosim"], auv_runs["ecos"], name) <= tolerance, name
+
+
+@pytest.mark.parametrize("tool", ["libcosim", "ecos"])
+def test_auv_archive_in_tool_against_master_jacobi(auv_runs, tool):
+    ours, theirs = auv_runs["jacobi"], auv_runs[tool]
+    # Diving plane: its reference (depth steps from t = 10 s) and the plant start at
+    # the FMUs' start values, so the initialisations agree: rounding only
+    # (measured 2e-14 on states, 2e-11 on u, |u| ~ 30).
+    for name in AUV_DIVING:
+        tolerance = 1e-10 if name.endswith(".u") else 1e-12
+        assert _max_difference(theirs, ours, name) <= tolerance, name
+    # Steering plane: the heading reference's yaw rate at t = 0 is r_r(0) = 0.05 rad/s,
+    # but 0 (its start value) in initialization mode, so the tools' steering
+    # controller computes its first output from r_r = 0. The tools and the master
+    # then differ by a transient the loop does not quite forget within 3 s under
+    # STA (measured: psi <= 1.1e-4 rad, r <= 2.9e-3 rad/s, final psi 2e-5 rad);
+    # test_auv_archive_differs_only_by_initialisation shows this is the whole cause.
+    assert _max_difference(theirs, ours, "plant.psi") <= 1e-3
+    assert _rms_difference(theirs, ours, "plant.r") <= 5e-3
+    assert _max_difference(theirs, ours, "plant.psi") > 1e-7
+
+
+def test_auv_archive_differs_only_by_initialisation(fmu_dir, tmp_path):
+    """With a constant heading reference (outputs at t = 0 equal to their start values)
+    the steering plane agrees with the master as closely as the diving plane."""
+    variant = _with_parameter(fmu_dir / f"{AUV_SYSTEM}.ssp", tmp_path / "constant-heading.ssp",
+                              "reference", "heading_amplitude", "Real", 0.0)
+    names = list(AUV_STEERING)
+    ours = simulate(variant, stop_time=SSP_STOP, step=SSP_STEP, coupling="jacobi", outputs=names)[1:]
+    theirs = importers.run_isolated(importers.run_ssp_libcosim, str(variant), SSP_STOP, SSP_STEP, names)
+    assert np.ptp(ours["plant.psi"]) > 1e-4 and np.ptp(ours["steering.u"]) > 1.0  # the current still drives it
+    for name in names:
+        tolerance = 1e-10 if name.endswith(".u") else 1e-12
+        assert _max_difference(theirs, ours, name) <= tolerance, name
+
+
+# -- a mixed system: our controller, a plant FMU from an independent script ------------
+# The plant is written here from eq. (32) alone (x1' = x2, x2' = x3, x3' = u + d)
+# and built by pythonfmu directly (no project build, no status shim), under a
+# module name no other FMU uses. Its step is the closed form of the chain of
+# integrators with u + d held. Its parameters set its outputs at once, so its
+# outputs in initialization mode are the initial state (as FMI expects), and
+# libcosim's initialisation then agrees with the master's.
+INDEPENDENT_PLANT = '''
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+
+
+class IndependentTripleIntegrator(Fmi2Slave):
+    description = "x1' = x2, x2' = x3, x3' = u + d; exact for u and d held over the step"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.x = [0.5, -0.2, 0.1]
+        self.u = 0.0
+        self.d = 0.0
+        for i in range(3):
+            self.register_variable(Real(
+                f"x{i + 1}_0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                initial=Fmi2Initial.exact, getter=lambda i=i: self.x[i],
+                setter=lambda value, i=i: self.x.__setitem__(i, value)))
+        self.register_variable(Real("d", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                    initial=Fmi2Initial.exact))
+        self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
+        for i in range(3):
+            self.register_variable(Real(
+                f"x{i + 1}", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.exact, getter=lambda i=i: self.x[i]))
+
+    def do_step(self, current_time, step_size):
+        h, w = step_size, self.u + self.d
+        x1, x2, x3 = self.x
+        self.x = [x1 + h * x2 + h * h / 2 * x3 + h ** 3 / 6 * w, x2 + h * x3 + h * h / 2 * w, x3 + h * w]
+        return True
+'''
+MIXED_X0 = (0.5, -0.2, 0.1)
+MIXED_D = 0.4
+MIXED_STOP = 6.0
+MIXED_NAMES = ["plant.x1", "plant.x2", "plant.x3", "controller.u", "controller.e_hat"]
+
+
+def _ssd_component(elements, name, fmu_path, parameters):
+    ssd, ssc, ssv = (f"{{{NAMESPACES[p]}}}" for p in ("ssd", "ssc", "ssv"))
+    component = etree.SubElement(elements, f"{ssd}Component", name=name, source=f"resources/{fmu_path.name}")
+    connectors = etree.SubElement(component, f"{ssd}Connectors")
+    for variable in read_model_description(str(fmu_path)).modelVariables:
+        if variable.causality in ("input", "output", "parameter"):
+            connector = etree.SubElement(connectors, f"{ssd}Connector", name=variable.name, kind=variable.causality)
+            etree.SubElement(connector, f"{ssc}{variable.type}")
+    if parameters:
+        binding = etree.SubElement(etree.SubElement(component, f"{ssd}ParameterBindings"), f"{ssd}ParameterBinding")
+        parameter_set = etree.SubElement(etree.SubElement(binding, f"{ssd}ParameterValues"), f"{ssv}ParameterSet",
+                                         version="1.0", name=PARAMETER_SET)
+        values = etree.SubElement(parameter_set, f"{ssv}Parameters")
+        for parameter, value in parameters.items():
+            kind = "String" if isinstance(value, str) else "Real"
+            etree.SubElement(etree.SubElement(values, f"{ssv}Parameter", name=parameter), f"{ssv}{kind}",
+                             value=value if kind == "String" else repr(float(value)))
+
+
+def _write_mixed_ssp(path, plant_fmu, controller_fmu, controller_parameters):
+    ssd = f"{{{NAMESPACES['ssd']}}}"
+    root = etree.Element(f"{ssd}SystemStructureDescription", nsmap=NAMESPACES, name="mixed", version="1.0")
+    system = etree.SubElement(root, f"{ssd}System", name="mixed")
+    elements = etree.SubElement(system, f"{ssd}Elements")
+    _ssd_component(elements, "plant", plant_fmu,
+                   dict({f"x{i + 1}_0": x for i, x in enumerate(MIXED_X0)}, d=MIXED_D))
+    _ssd_component(elements, "controller", controller_fmu, controller_parameters)
+    connections = etree.SubElement(system, f"{ssd}Connections")
+    for start, start_connector, end, end_connector in [("plant", x, "controller", x) for x in ("x1", "x2", "x3")] + \
+            [("controller", "u", "plant", "u")]:
+        etree.SubElement(connections, f"{ssd}Connection", startElement=start, startConnector=start_connector,
+                         endElement=end, endConnector=end_connector)
+    experiment = etree.SubElement(root, f"{ssd}DefaultExperiment", startTime="0.0", stopTime=repr(MIXED_STOP))
+    annotation = etree.SubElement(etree.SubElement(experiment, f"{ssd}Annotations"),
+                                  f"{{{NAMESPACES['ssc']}}}Annotation", type=OSP_ANNOTATION)
+    etree.SubElement(etree.SubElement(annotation, f"{{{NAMESPACES['osp']}}}Algorithm"),
+                     f"{{{NAMESPACES['osp']}}}FixedStepAlgorithm", baseStepSize=repr(SSP_STEP))
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("SystemStructure.ssd", etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+        archive.write(plant_fmu, f"resources/{plant_fmu.name}")
+        archive.write(controller_fmu, f"resources/{controller_fmu.name}")
+    return path
+
+
+def _independent_loop(coupling, steps):
+    """The sampled loop of UDE-SMC (16), (26) on the integrator chain, from the equations alone.
+
+    Plant: x_n+1 = Phi x_n + Gamma (u + d), the closed form of the chain.
+    Controller, sampled at each communication point on the state it is given:
+    sigma = S x, u = -(S A x + K sigma)/(S B) - (sigma + K2 I)/(S B tau),
+    I advanced by explicit Euler on the previous sample. Gauss-Seidel: the
+    controller samples x_n+1 after the plant's step; Jacobi: it samples x_n.
+    Returns rows (x1, x2, x3, u, e_hat) at t = 0, h, ..., steps h.
+    """
+    h, s = SSP_STEP, paper.SURFACE_BENCHMARK
+    k, k2, tau = paper.K, paper.K2, paper.TAU
+    phi = np.array([[1.0, h, h * h / 2], [0.0, 1.0, h], [0.0, 0.0, 1.0]])
+    gamma = np.array([h ** 3 / 6, h * h / 2, h])
+    sb = s[2]
+
+    def control(x, integral):
+        sigma = s[0] * x[0] + s[1] * x[1] + s[2] * x[2]
+        u_n = -(sigma + k2 * integral) / (sb * tau)
+        return sigma, -(s[0] * x[1] + s[1] * x[2] + k * sigma) / sb + u_n, -u_n
+
+    x = np.array(MIXED_X0)
+    integral = 0.0
+    sigma, u, e_hat = control(x, integral)
+    rows = [(*x, u, e_hat)]
+    for _ in range(steps):
+        x_next = phi @ x + gamma * (u + MIXED_D)
+        integral += h * sigma
+        sigma, u, e_hat = control(x_next if coupling == "gauss-seidel" else x, integral)
+        x = x_next
+        rows.append((*x, u, e_hat))
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def mixed_ssp(fmu_dir, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mixed")
+    script = folder / "independent_triple_integrator_plant.py"
+    script.write_text(INDEPENDENT_PLANT)
+    plant = Path(FmuBuilder.build_FMU(script, dest=folder, needsExecutionTool=False))
+    parameters = dict(BENCHMARK_PLANE, **dict(OBSERVER_PARAMETERS["benchmark"]["ude"]))
+    return _write_mixed_ssp(folder / "mixed.ssp", plant, fmu_dir / "UdeSmc.fmu", parameters)
+
+
+@pytest.fixture(scope="module")
+def mixed_runs(mixed_ssp):
+    runs = {coupling: simulate(mixed_ssp, coupling=coupling, outputs=MIXED_NAMES)
+            for coupling in ("gauss-seidel", "jacobi")}
+    runs["libcosim"] = importers.run_isolated(importers.run_ssp_libcosim, str(mixed_ssp), MIXED_STOP, SSP_STEP,
+                                              MIXED_NAMES)
+    runs["ecos"] = importers.run_isolated(importers.run_ssp_ecos, str(mixed_ssp), MIXED_STOP, SSP_STEP,
+                                          MIXED_NAMES)
+    return runs
+
+
+def _table(run, names):
+    return np.column_stack([run[name] for name in names])
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_mixed_system_master_matches_independent_loop(mixed_runs, coupling):
+    steps = round(MIXED_STOP / SSP_STEP)
+    expected = _independent_loop(coupling, steps)
+    # rounding only (other order of operations) over 6000 steps of a stable loop: measured <= 8e-15
+    np.testing.assert_allclose(_table(mixed_runs[coupling], MIXED_NAMES), expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("tool", ["libcosim", "ecos"])
+def test_mixed_system_in_tool_matches_master_and_independent_loop(mixed_runs, tool):
+    steps = round(MIXED_STOP / SSP_STEP)
+    theirs = _table(mixed_runs[tool], MIXED_NAMES)
+    np.testing.assert_allclose(theirs, _table(mixed_runs["jacobi"], MIXED_NAMES)[1:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(theirs, _independent_loop("jacobi", steps)[1:], rtol=0, atol=1e-12)
+
+
+def test_mixed_system_physics(mixed_runs):
+    """UDE estimates the constant matched disturbance and the state goes to rest."""
+    final = mixed_runs["gauss-seidel"][-1]
+    assert abs(final["controller.e_hat"] - MIXED_D) < 1e-5
+    assert max(abs(final[name]) for name in ("plant.x1", "plant.x2", "plant.x3")) < 1e-3
