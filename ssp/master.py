@@ -37,9 +37,12 @@ library (the FMU2Slave wrappers add two Python calls per FMI call); every
 status is checked.
 """
 import ctypes
+import hashlib
 import io
 import math
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -346,58 +349,128 @@ def _initialise(slaves, plan, data, t0):
             row[first:first + len(names)] = values
 
 
-def _run(slaves, plan, data, t0, h, steps, progress):
-    """The stepping loop: one SetReal, DoStep and GetReal per component per step."""
+def _loop_library():
+    """run_steps of ssp/master_loop.c, compiled once per content hash; None without a C compiler."""
+    global _LOOP
+    if _LOOP is not False:
+        return _LOOP
+    _LOOP = None
+    source = Path(__file__).with_name("master_loop.c")
+    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+    compiler = shutil.which("gcc") or shutil.which("cc")
+    for cache in (Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "auv-cosim",
+                  Path(tempfile.gettempdir()) / f"auv-cosim-{os.getuid()}"):
+        target = cache / f"master_loop-{digest}.so"
+        try:
+            if not target.is_file():
+                if compiler is None:
+                    return None
+                cache.mkdir(parents=True, exist_ok=True)
+                partial = cache / f".master_loop-{digest}.{os.getpid()}.so"
+                done = subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(partial),
+                                       str(source)], capture_output=True)
+                if done.returncode != 0:
+                    return None
+                os.replace(partial, target)
+            library = ctypes.PyDLL(str(target))  # keeps the GIL: the Python FMUs re-enter it cheaply
+        except OSError:
+            continue
+        run_steps = library.run_steps
+        run_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
+                              ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p]
+        run_steps.restype = ctypes.c_int
+        _LOOP = run_steps
+        return _LOOP
+    return None
+
+
+_LOOP = False  # not looked for yet
+
+
+class _CSlave(ctypes.Structure):
+    """struct slave of ssp/master_loop.c."""
+
+    _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p),
+                ("do_step", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p), ("in_count", ctypes.c_size_t),
+                ("in_index", ctypes.c_void_p), ("in_factor", ctypes.c_void_p), ("in_offset", ctypes.c_void_p),
+                ("stage", ctypes.c_void_p), ("out_vrs", ctypes.c_void_p), ("out_count", ctypes.c_size_t),
+                ("out_index", ctypes.c_long)]
+
+
+def _address(array):
+    return ctypes.addressof(array) if array is not None else None
+
+
+def _c_stepper(slaves, plan, data, t0, h, run_steps):
+    """advance(n_first, n_last) running the steps in master_loop.c."""
     width = data.shape[1]
-    stride = width * 8
+    table = (_CSlave * len(slaves))()
+    keep = []
+    for i, slave in enumerate(slaves):
+        entries = plan.inputs[i]
+        count = len(entries)
+        arrays = [(ctypes.c_uint * max(count, 1))(*[vr for _, _, vr, _, _ in entries]),
+                  (ctypes.c_long * max(count, 1))(*[column - (0 if plan.reads_current_row(s, i) else width)
+                                                    for s, column, _, _, _ in entries]),
+                  (ctypes.c_double * max(count, 1))(*[factor for _, _, _, factor, _ in entries]),
+                  (ctypes.c_double * max(count, 1))(*[offset for _, _, _, _, offset in entries]),
+                  (ctypes.c_double * max(count, 1))()]
+        first, names = plan.blocks[i]
+        outputs = (ctypes.c_uint * max(len(names), 1))(*[slave.variables[n].valueReference for n in names])
+        keep += arrays + [outputs]
+        entry = table[i]
+        entry.component = slave.handle
+        for field in ("set_real", "get_real", "do_step"):
+            setattr(entry, field, ctypes.cast(getattr(slave, field), ctypes.c_void_p).value)
+        entry.in_vrs, entry.in_index, entry.in_factor, entry.in_offset, entry.stage = map(_address, arrays)
+        entry.in_count = count
+        entry.out_vrs, entry.out_count, entry.out_index = _address(outputs), len(names), first
+    failure = (ctypes.c_long * 3)()
+    base = data.ctypes.data
+
+    def advance(n_first, n_last):
+        status = run_steps(table, len(slaves), base, width, n_first, n_last, t0, h, failure)
+        if status:
+            n, i, call = failure
+            t = t0 + (n - 1) * h
+            slaves[i].fail(("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call], t + h if call == 2 else t, status)
+
+    advance.keep = (table, keep)
+    return advance
+
+
+def _python_stepper(slaves, plan, data, t0, h):
+    """advance(n_first, n_last) in Python, when no C compiler is available."""
+    width = data.shape[1]
     base = data.ctypes.data
     flat = (ctypes.c_double * data.size).from_address(base)
-    keep = []  # ctypes buffers referenced by address below
+    keep = []
     work = []
     for i, slave in enumerate(slaves):
         entries = plan.inputs[i]
-        direct = None
-        gather = ()
-        in_count = len(entries)
-        in_vrs = 0
-        stage = 0
-        if entries:
-            array, in_vrs = _vr_array([vr for _, _, vr, _, _ in entries])
-            keep.append(array)
-            sources = {s for s, _, _, _, _ in entries}
-            columns = [column for _, column, _, _, _ in entries]
-            plain = all(f == 1.0 and o == 0.0 for _, _, _, f, o in entries)
-            if len(sources) == 1 and plain and columns == list(range(columns[0], columns[0] + len(columns))):
-                source = entries[0][0]
-                # byte offset from the start of the current row
-                direct = columns[0] * 8 - (0 if plan.reads_current_row(source, i) else stride)
-            else:
-                buffer = (ctypes.c_double * len(entries))()
-                keep.append(buffer)
-                stage = ctypes.addressof(buffer)
-                gather = tuple((k, column - (0 if plan.reads_current_row(s, i) else width), factor, offset)
-                               for k, (s, column, _, factor, offset) in enumerate(entries))
-                direct = buffer
+        stage = (ctypes.c_double * max(len(entries), 1))()
+        in_vrs = (ctypes.c_uint * max(len(entries), 1))(*[vr for _, _, vr, _, _ in entries])
+        gather = tuple((k, column - (0 if plan.reads_current_row(s, i) else width), factor, offset)
+                       for k, (s, column, _, factor, offset) in enumerate(entries))
         first, names = plan.blocks[i]
-        out_array, out_vrs = _vr_array([slave.variables[n].valueReference for n in names])
-        keep.append(out_array)
-        work.append((slave, slave.handle, slave.set_real, slave.do_step, slave.get_real, in_vrs, in_count,
-                     direct, stage, gather, out_vrs, len(names), first * 8))
+        out_vrs = (ctypes.c_uint * max(len(names), 1))(*[slave.variables[n].valueReference for n in names])
+        keep += [stage, in_vrs, out_vrs]
+        work.append((slave, slave.handle, slave.set_real, slave.do_step, slave.get_real, ctypes.addressof(in_vrs),
+                     len(entries), stage, ctypes.addressof(stage), gather, ctypes.addressof(out_vrs), len(names),
+                     first * 8))
+    stride = width * 8
 
     def advance(n_first, n_last):
         for n in range(n_first, n_last + 1):
             t = t0 + (n - 1) * h
             row = base + n * stride
             flat_row = n * width
-            for slave, c, set_real, do_step, get_real, in_vrs, in_count, direct, stage, gather, out_vrs, \
+            for slave, c, set_real, do_step, get_real, in_vrs, in_count, stage, stage_address, gather, out_vrs, \
                     out_count, out_offset in work:
                 if in_count:
-                    if gather:
-                        for k, offset_in_row, factor, offset in gather:
-                            direct[k] = flat[flat_row + offset_in_row] * factor + offset
-                        status = set_real(c, in_vrs, in_count, stage)
-                    else:
-                        status = set_real(c, in_vrs, in_count, row + direct)
+                    for k, index, factor, offset in gather:
+                        stage[k] = flat[flat_row + index] * factor + offset
+                    status = set_real(c, in_vrs, in_count, stage_address)
                     if status > 1:
                         slave.fail("fmi2SetReal", t, status)
                 status = do_step(c, t, h, 1)
@@ -408,8 +481,20 @@ def _run(slaves, plan, data, t0, h, steps, progress):
                     if status > 1:
                         slave.fail("fmi2GetReal", t + h, status)
 
+    advance.keep = keep
+    return advance
+
+
+def _run(slaves, plan, data, t0, h, steps, progress):
+    """The stepping loop: one SetReal, DoStep and GetReal per component per step."""
+    run_steps = _loop_library()
+    if run_steps is not None:
+        advance = _c_stepper(slaves, plan, data, t0, h, run_steps)
+    else:
+        advance = _python_stepper(slaves, plan, data, t0, h)
     if not progress or steps == 0:
-        advance(1, steps)
+        for n_first in range(1, steps + 1, PROGRESS_CHUNK):
+            advance(n_first, min(steps, n_first + PROGRESS_CHUNK - 1))
         return
     from tqdm import tqdm
 

@@ -517,3 +517,21 @@ def test_auv_full_horizon_tracks_and_equals_monolithic(fmu_dir):
     # 0.5 rad sine amplitude, depth within 5 cm of the 2 m steps (measured: 0.054 rad, 1.7e-4 m)
     assert heading_error < 0.1 and depth_error < 0.05, (heading_error, depth_error)
     assert max_difference(result, simulate_monolithic(name, fmus_dir=fmu_dir)) <= 1e-9
+
+
+def test_python_loop_equals_c_loop(fmu_dir, tmp_path, monkeypatch):
+    """Without a C compiler the master steps in Python: same operations, same numbers, same errors."""
+    import ssp.master
+
+    assert ssp.master._loop_library() is not None  # gcc is required by the FMU build, so the C loop is used here
+    couplings = ("gauss-seidel", "jacobi")
+    compiled = {c: simulate("auv-fast2-mixed", stop_time=0.5, coupling=c, fmus_dir=fmu_dir) for c in couplings}
+    monkeypatch.setattr(ssp.master, "_LOOP", None)
+    assert ssp.master._loop_library() is None
+    for coupling in couplings:
+        python = simulate("auv-fast2-mixed", stop_time=0.5, coupling=coupling, fmus_dir=fmu_dir)
+        assert all(np.array_equal(python[n], compiled[coupling][n]) for n in python.dtype.names)
+    wires = BENCH_WIRES[:4] + [("controller", "u", "plant", "u", (1e308, 0.0))]
+    with pytest.raises(CosimError, match=r"component 'plant' \(ThirdOrderPlant.fmu\): fmi2DoStep failed with "
+                                         r"fmi2Error at t = 0.0: .*inputs must be finite"):
+        simulate(benchmark_ssp(tmp_path / "inf.ssp", fmu_dir, wires=wires))

@@ -1,0 +1,207 @@
+"""Cost per macro step of the same .ssp in four masters, and the floor of the FMU calls themselves.
+
+    python benchmarks/bench_master.py [--fmus DIR] [--systems NAME ...] [--seconds S ...]
+
+Masters: ours (ssp.master), fmpy.ssp.simulation.simulate_ssp, Ecos (ecospy) and
+OSP libcosim (libcosimpy). Each run is a fresh child process; its cost per step
+is (wall(T) - wall(T/5)) / (steps(T) - steps(T/5)), which removes loading and
+initialisation from every tool alike. The floor is the sum over the system's
+FMUs of what one step costs when an FMU is driven alone in a loop through
+fmpy's FMU2Slave: doStep only, and setReal(its connected inputs) + doStep +
+getReal(its outputs). A tool that fails on a system is reported with the
+reason and the run continues.
+
+Targets: ours / Ecos <= 1.0 and ours / floor(set+doStep+get) <= 1.25.
+"""
+import argparse
+import ctypes
+import io
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TOOLS = ("ours", "fmpy", "ecos", "libcosim")
+DEFAULT_SYSTEMS = {"benchmark-fast-sta": 2.0, "auv-slow-sta": 10.0}  # name -> simulated seconds
+
+
+def _run_ours(path, stop, step):
+    from ssp.master import simulate
+
+    simulate(path, stop_time=stop, step=step)
+
+
+def _run_fmpy(path, stop, step):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    simulate_ssp(str(path), stop_time=stop, step_size=step)
+
+
+def _run_ecos(path, stop, step):
+    ctypes.CDLL(f"{sys.prefix}/lib/libtbb.so.12", mode=ctypes.RTLD_GLOBAL)
+    import ecospy
+
+    from ssp.importers import ssp_parameter_set_names
+
+    ecospy.EcosLib.set_log_level("warn")
+    names = ssp_parameter_set_names(path)
+    with ecospy.EcosSimulation(ssp_path=str(path), step_size=step) as simulation:
+        if not simulation.init(0.0, names[0] if len(names) == 1 else None):
+            raise RuntimeError(f"init failed: {ecospy.EcosLib.get_last_error()}")
+        for _ in range(round(stop / step)):
+            simulation.step()
+        simulation.terminate()
+
+
+def _run_libcosim(path, stop, step):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_ssp_file(str(path), step_size=round(step * 1e9))
+    for _ in range(round(stop / step)):
+        if not execution.step():
+            from libcosimpy._internal import get_last_error_message
+
+            raise RuntimeError(f"step failed: {get_last_error_message()}")
+
+
+def _run_floor(path, stop, step):
+    """Per FMU of the system: µs per doStep alone and per setReal + doStep + getReal (fmpy FMU2Slave)."""
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from ssp.ssd_reader import read_ssp
+
+    structure = read_ssp(path)
+    steps = round(stop / step)
+    costs = {}
+    with tempfile.TemporaryDirectory() as folder, zipfile.ZipFile(path) as archive:
+        for component in structure.components:
+            target = Path(folder) / component.name
+            zipfile.ZipFile(io.BytesIO(archive.read(component.source))).extractall(target)
+            md = read_model_description(str(target))
+            variables = {v.name: v for v in md.modelVariables}
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(target),
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=component.name)
+            fmu.instantiate()
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            for p in component.parameters:
+                setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean,
+                          "String": fmu.setString}[variables[p.name].type]
+                setter([variables[p.name].valueReference], [p.value])
+            fmu.exitInitializationMode()
+            inputs = [variables[c.end_connector].valueReference for c in structure.connections
+                      if c.end_element == component.name]
+            values = [0.0] * len(inputs)
+            outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+            began = time.perf_counter()
+            for n in range(steps):
+                fmu.doStep(n * step, step)
+            do_step = (time.perf_counter() - began) / steps
+            began = time.perf_counter()
+            for n in range(steps, 2 * steps):
+                if inputs:
+                    fmu.setReal(inputs, values)
+                fmu.doStep(n * step, step)
+                fmu.getReal(outputs)
+            full = (time.perf_counter() - began) / steps
+            fmu.terminate()
+            fmu.freeInstance()
+            costs[component.name] = (do_step * 1e6, full * 1e6)
+    return costs
+
+
+def child(tool, path, stop, step):
+    """Run one tool in this process; print JSON {wall} or {floor} or {error}."""
+    sys.path.insert(0, str(ROOT))
+    try:
+        if tool == "floor":
+            print(json.dumps({"floor": _run_floor(path, stop, step)}))
+            return
+        runner = globals()[f"_run_{tool}"]
+        began = time.perf_counter()
+        runner(path, stop, step)
+        print(json.dumps({"wall": time.perf_counter() - began}))
+    except Exception as error:  # reported by the parent, the benchmark goes on
+        print(json.dumps({"error": f"{type(error).__name__}: {' '.join(str(error).split())[:200]}"}))
+
+
+def spawn(tool, path, stop, step):
+    command = [sys.executable, __file__, "--child", tool, str(path), repr(stop), repr(step)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=1800)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if not lines:
+        tail = " | ".join(done.stderr.strip().splitlines()[-3:])
+        return {"error": f"child died (exit {done.returncode}): {tail}"}
+    return json.loads(lines[-1])
+
+
+def measure(tool, path, seconds, step):
+    """µs per macro step, from two horizons; or the reason it failed."""
+    short, long = seconds / 5, seconds
+    results = [spawn(tool, path, stop, step) for stop in (short, long)]
+    for result in results:
+        if "error" in result:
+            return None, result["error"]
+    steps = round(long / step) - round(short / step)
+    return (results[1]["wall"] - results[0]["wall"]) / steps * 1e6, None
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--fmus", type=Path, default=ROOT / "fmus", help="folder of the built .ssp archives")
+    parser.add_argument("--systems", nargs="+", default=list(DEFAULT_SYSTEMS))
+    parser.add_argument("--seconds", nargs="+", type=float, help="simulated seconds per system")
+    parser.add_argument("--tools", nargs="+", default=list(TOOLS), choices=TOOLS)
+    args = parser.parse_args(argv)
+    seconds = args.seconds or [DEFAULT_SYSTEMS.get(name, 2.0) for name in args.systems]
+    sys.path.insert(0, str(ROOT))
+    from ssp.ssd_reader import read_ssp
+
+    for name, horizon in zip(args.systems, seconds):
+        path = args.fmus / f"{name}.ssp"
+        structure = read_ssp(path)
+        step = structure.step_size
+        print(f"\n{name}: {len(structure.components)} FMUs, h = {step:g} s, {horizon:g} s simulated "
+              f"({round(horizon / step)} steps; cost per step from {horizon / 5:g} s and {horizon:g} s runs)")
+        floor = spawn("floor", path, min(horizon, 20000 * step), step)
+        if "error" in floor:
+            print(f"  floor: failed: {floor['error']}")
+            floor_do = floor_full = None
+        else:
+            per = floor["floor"]
+            floor_do = sum(do for do, _ in per.values())
+            floor_full = sum(full for _, full in per.values())
+            details = ", ".join(f"{c} {do:.1f}/{full:.1f}" for c, (do, full) in per.items())
+            print(f"  floor (FMU2Slave, per FMU doStep / set+doStep+get, us): {details}")
+            print(f"  floor sum: doStep {floor_do:.1f} us, set+doStep+get {floor_full:.1f} us")
+        costs = {}
+        for tool in args.tools:
+            cost, error = measure(tool, path, horizon, step)
+            costs[tool] = cost
+            if error:
+                print(f"  {tool:9s} failed: {error}")
+        ours = costs.get("ours")
+        print(f"  {'master':9s} {'us/step':>9s} {'ours/it':>8s}")
+        for tool, cost in costs.items():
+            if cost is not None:
+                ratio = f"{ours / cost:8.2f}" if ours else "       -"
+                print(f"  {tool:9s} {cost:9.1f} {ratio}")
+        if ours and floor_full:
+            print(f"  ours / floor(doStep) = {ours / floor_do:.2f}, ours / floor(set+doStep+get) = "
+                  f"{ours / floor_full:.2f}  (target <= 1.25)")
+        if ours and costs.get("ecos"):
+            print(f"  ours / Ecos = {ours / costs['ecos']:.2f}  (target <= 1.0)")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        child(sys.argv[2], Path(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]))
+    else:
+        main()
