@@ -1050,7 +1050,8 @@ def run_all(runs, fmus_dir, jobs, progress=True):
 def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True):
     """Run every simulation of the report and write its files into out; returns the paths written."""
     began = time.perf_counter()
-    jobs = jobs or os.cpu_count() or 1
+    if jobs is None:
+        jobs = os.cpu_count() or 1
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: need at least one process")
     mode = QUICK if quick else FULL

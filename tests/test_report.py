@@ -1,0 +1,149 @@
+"""The benchmark claims of section 3.2.4 as measured facts, and the report command end to end.
+
+The benchmark runs use the paper's setting (h = 1e-4, 40 s: design notes, the
+claims need h = 1e-4) through ssp.master on the project's .ssp archives. Six runs
+of 400k steps cost about 9 s each through fmpy; run two at a time (the report's own
+process pool) they take about 30 s on two cores, so no cheaper setting is needed.
+The thresholds are the paper's wording made numeric: "converges" = max |x| over the
+last quarter of the run below 1e-3 (0.1 % of |x0|), "does not converge" = above
+1e-2; "chatters" = at least 10x the high-frequency RMS of the others.
+"""
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from ssp import cli, metrics, report
+from ssp.report import Run
+
+STEP, STOP = 1e-4, 40.0
+
+
+@pytest.fixture(scope="module")
+def benchmark(fmu_dir):
+    runs = [Run("benchmark", scenario, controller, "default", STEP, STOP)
+            for scenario in ("slow", "fast") for controller in ("signdo", "ude", "sta")]
+    outcomes = report.run_all(runs, fmu_dir, jobs=2, progress=False)
+    by_run = {o["run"]: o for o in outcomes}
+    for run, outcome in by_run.items():
+        assert outcome["status"] == "ok", (run.key, outcome["status"])
+    return {(run.scenario, run.controller): by_run[run]["rows"][0] for run in runs}
+
+
+@pytest.mark.parametrize("controller", ["signdo", "ude", "sta"])
+def test_every_controller_converges_under_the_slow_disturbance(benchmark, controller):
+    assert benchmark[("slow", controller)]["last_quarter_max"] < 1e-3
+
+
+def test_only_sta_converges_under_the_fast_disturbance(benchmark):
+    assert benchmark[("fast", "sta")]["last_quarter_max"] < 1e-3
+    assert benchmark[("fast", "ude")]["last_quarter_max"] > 1e-2
+    assert benchmark[("fast", "signdo")]["last_quarter_max"] > 1e-2
+
+
+@pytest.mark.parametrize("smooth", ["ude", "sta"])
+def test_signdo_chatters_ten_times_more_than_the_others(benchmark, smooth):
+    rough = benchmark[("slow", "signdo")]["chatter_rms"]
+    assert rough >= 10 * benchmark[("slow", smooth)]["chatter_rms"]
+    # u_n = -K1 sign(sigma), K1 = 2, switching at the sampling rate: u minus its average is about +-K1
+    assert rough == pytest.approx(2.0, rel=0.2)
+
+
+def test_benchmark_reduction_matches_a_direct_metric(fmu_dir):
+    """The report's reduction of a run equals ssp.metrics applied to the master's table."""
+    from ssp.master import simulate
+
+    run = Run("benchmark", "fast", "ude", "default", 1e-3, 8.0)
+    outcome = report.execute(run, str(fmu_dir / f"{run.system}.ssp"), str(fmu_dir))
+    table = simulate(fmu_dir / f"{run.system}.ssp", stop_time=8.0, step=1e-3, fmus_dir=fmu_dir)
+    t = table["time"]
+    expected = metrics.last_quarter_max(t, table["plant.x1"], table["plant.x2"], table["plant.x3"])
+    assert outcome["rows"][0]["last_quarter_max"] == expected
+    tail = t >= 6.0
+    assert outcome["rows"][0]["u_rms"] == pytest.approx(metrics.rms(table["controller.u"][tail]))
+
+
+def _fake_results(values):
+    """Results whose benchmark runs report the given (scenario, controller, reading, step) -> metrics."""
+    outcomes = []
+    for (scenario, controller, reading, step), row in values.items():
+        run = Run("benchmark", scenario, controller, reading, step, report.QUICK.benchmark_stop)
+        outcomes.append({"run": run, "status": "ok", "rows": [dict(row, scope="states")]})
+    return report.Results(report.QUICK, outcomes)
+
+
+def _claim(identifier):
+    return next(claim for claim in report.CLAIMS if claim.identifier == identifier)
+
+
+def test_verdict_rules():
+    good = {"last_quarter_max": 1e-4, "chatter_rms": 0.01}
+    rough = {"last_quarter_max": 1e-4, "chatter_rms": 1.0}
+    values = {}
+    for scenario in ("slow", "fast"):
+        for step in (1e-4, 1e-3):
+            values[(scenario, "signdo", "default", step)] = rough
+            values[(scenario, "sta", "default", step)] = good
+        values[(scenario, "sta", "sta-input", 1e-4)] = good
+    all_settings = report.settings(report.QUICK)
+    _, verdict = report.evaluate(_claim("bench-sta"), _fake_results(values), all_settings)
+    assert verdict == "holds"
+    values[("fast", "sta", "sta-input", 1e-4)] = {"last_quarter_max": 0.07, "chatter_rms": 0.01}
+    evaluated, verdict = report.evaluate(_claim("bench-sta"), _fake_results(values), all_settings)
+    assert verdict == "holds only under default, benchmark-h=0.001 (fails under sta-input)"
+    assert [s.name for s, _, _, _ in evaluated] == ["default", "sta-input", "benchmark-h=0.001"]
+    for step in (1e-4, 1e-3):
+        values[("slow", "sta", "default", step)] = {"last_quarter_max": 2e-3, "chatter_rms": 0.01}
+    _, verdict = report.evaluate(_claim("bench-sta"), _fake_results(values), all_settings)
+    assert verdict == "does not hold"
+
+
+def test_a_failed_run_fails_its_checks():
+    values = {(s, c, "default", 1e-4): {"last_quarter_max": 1e-4, "chatter_rms": 0.01}
+              for s in ("slow", "fast") for c in ("signdo", "sta")}
+    results = _fake_results(values)
+    failed = Run("benchmark", "fast", "sta", "default", 1e-4, report.QUICK.benchmark_stop)
+    results.outcomes[failed] = {"run": failed, "status": "failed: diverged", "rows": []}
+    check = report.converged(results, lambda run: run, "fast", "sta")
+    assert math.isnan(check.value) and not check.passed
+
+
+def test_quick_report_writes_every_file(fmu_dir, tmp_path):
+    out = tmp_path / "report"
+    assert cli.main(["report", "--quick", "--out", str(out), "--fmus", str(fmu_dir), "--jobs", "2"]) == 0
+    import matplotlib.image
+
+    figures = sorted(p.name for p in out.glob("*.png"))
+    expected = ["benchmark-fast-sta-domains.png", "benchmark-fast.png", "benchmark-slow.png", "step-effect.png",
+                "summary.png"] + [f"auv-{s}-{p}.png" for s in ("slow", "fast1", "fast2") for p in ("diving", "steering")]
+    assert figures == sorted(expected)
+    for name in figures:
+        image = matplotlib.image.imread(out / name)
+        assert image.shape[0] > 300 and image.shape[1] > 300
+        assert np.ptp(image[..., :3]) > 0.5  # not a blank canvas
+    with open(out / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    runs = report.plan_runs(report.QUICK)
+    expected_rows = sum(1 if run.family == "benchmark" else 2 for run in runs)
+    assert len(rows) == expected_rows
+    default_auv = [r for r in rows if r["family"] == "auv" and r["reading"] == "default" and r["step"] == "0.001"
+                   and r["controller"] in ("signdo", "ude", "sta")]
+    assert {(r["scenario"], r["plane"], r["controller"]) for r in default_auv} == {
+        (s, p, c) for s in ("slow", "fast1", "fast2") for p in ("diving", "steering") for c in ("signdo", "ude", "sta")}
+    assert all(r["status"] == "ok" and float(r["tracking_rms"]) >= 0.0 for r in default_auv)
+    text = (out / "report.md").read_text()
+    for claim in report.CLAIMS:
+        line = next(line for line in text.splitlines() if f'"{claim.quote}"' in line and line.startswith("|"))
+        assert "**holds" in line or "**does not hold**" in line
+    assert "h = 0.0001" in text and "h = 0.001" in text
+    snippet = (out / "readme-section.md").read_text()
+    assert "summary.png" in snippet and snippet.count("\n|") >= len(report.CLAIMS) + 1
+
+
+def test_report_errors_are_one_line(tmp_path, capsys):
+    assert cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--fmus", str(tmp_path / "none")]) == 1
+    assert "does not exist" in capsys.readouterr().err
+    assert cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--jobs", "0",
+                     "--fmus", str(tmp_path)]) == 1
+    assert "--jobs" in capsys.readouterr().err
