@@ -27,6 +27,7 @@ import importlib
 import math
 import os
 import pickle
+import shutil
 import site
 import subprocess
 import sys
@@ -391,6 +392,61 @@ def run_ssp_ecos(ssp_path, stop_time, step, variables, parameter_set=None):
             for name, identifier in zip(variables, identifiers):
                 result[name][k] = simulation.get_real(identifier)
         simulation.terminate()
+    return result
+
+
+def ecos_command_line(directory):
+    """The Ecos command-line program of the ecospy wheel, copied into directory and made executable.
+
+    The wheel ships it without the execute permission; it needs oneTBB on
+    LD_LIBRARY_PATH and, being a non-Python host, native_host_environment().
+    """
+    source = Path(load_ecospy().__file__).parent / "binaries" / "ecos"
+    if not source.is_file():
+        raise ImporterError(f"the ecospy installation has no command-line program ({source})")
+    target = Path(directory) / "ecos"
+    shutil.copyfile(source, target)
+    target.chmod(0o755)
+    return target
+
+
+def run_ssp_ecos_cli(ssp_path, stop_time, step, variables, directory, parameter_set=None):
+    """Real variables '<component>.<variable>' of an .ssp run by the Ecos command line (`ecos simulate`).
+
+    Runs in directory, where Ecos writes <system>.csv (values with 6 decimals).
+    Rows as in :func:`run_ssp_libcosim`.
+    """
+    directory = Path(directory)
+    program = ecos_command_line(directory)
+    if parameter_set is None:
+        names = ssp_parameter_set_names(ssp_path)
+        if len(names) > 1:
+            raise ImporterError(f"{Path(ssp_path).name} has several parameter sets ({', '.join(names)}): name one")
+        parameter_set = names[0] if names else None
+    environment = native_host_environment()
+    tbb = str(Path(sys.prefix) / "lib")
+    environment["LD_LIBRARY_PATH"] = os.pathsep.join(filter(None, [tbb, environment.get("LD_LIBRARY_PATH")]))
+    command = [str(program), "simulate", "--path", str(Path(ssp_path).resolve()), "--stopTime", repr(stop_time),
+               "--stepSize", repr(step), "-l", "warn"] + (["--parameterSet", parameter_set] if parameter_set else [])
+    before = set(directory.glob("*.csv"))
+    run = subprocess.run(command, cwd=directory, capture_output=True, text=True, env=environment, timeout=600)
+    if run.returncode != 0:
+        raise ImporterError(f"ecos simulate failed (exit code {run.returncode}): {run.stderr.strip()[-500:]}")
+    written = sorted(set(directory.glob("*.csv")) - before)
+    if len(written) != 1:
+        raise ImporterError(f"ecos simulate wrote {len(written)} CSV files in {directory}, expected one")
+    table = np.genfromtxt(written[0], delimiter=",", names=True, deletechars="", autostrip=True)
+    columns = {name.split("[")[0].replace("::", "."): name for name in table.dtype.names}
+    missing = [name for name in variables if name not in columns]
+    if missing:
+        raise ImporterError(f"ecos simulate wrote no column for {', '.join(missing)}")
+    steps = _steps(stop_time, step)
+    if len(table) != steps + 1:
+        raise ImporterError(f"ecos simulate wrote {len(table)} rows, expected {steps + 1}")
+    result = _result_array(variables, steps)
+    result["time"] = table["time"][1:]
+    for name in variables:
+        result[name] = table[columns[name]][1:]
     return result
 
 

@@ -48,8 +48,8 @@ def _accumulated_times():
 ECOS_TIMES = _accumulated_times()
 # Same FMU code, same inputs: what may differ is only how an importer represents
 # time and the step. libcosim counts integer nanoseconds and converts them to
-# double (measured: <= 1e-15 relative, 5e-14 on the Reference FMU's steep
-# derivative outputs, |value| ~ 1e5). Ecos accumulates t += h (0.3 + 2e-16 after
+# double (measured: <= 1e-15 relative, 2e-13 on the Reference FMU's steep
+# derivative outputs). Ecos accumulates t += h (0.3 + 2e-16 after
 # 300 steps): it is compared with fmpy run at the same accumulated times, and
 # then matches bit for bit.
 TOLERANCE = 1e-12  # on |a - b| / max(1, |reference|)
@@ -288,6 +288,16 @@ def test_benchmark_archive_in_tool_equals_master_jacobi(benchmark_runs, tool):
 def test_benchmark_archive_in_tool_is_not_gauss_seidel(benchmark_runs, tool):
     """The comparison can tell the schemes apart: the one-step loop delay of Jacobi is visible."""
     assert _rms_difference(benchmark_runs[tool], benchmark_runs["gauss-seidel"], "plant.x1") > 1e-4
+
+
+def test_benchmark_archive_in_ecos_command_line(benchmark_runs, fmu_dir, tmp_path):
+    """A non-Python host running the whole archive: `ecos simulate` (LD_PRELOAD, PYTHONHOME, PYTHONPATH)."""
+    names = list(BENCHMARK_STATES) + ["controller.u"]
+    theirs = importers.run_ssp_ecos_cli(fmu_dir / "benchmark-slow-sta.ssp", SSP_STOP, SSP_STEP, names, tmp_path)
+    ours = benchmark_runs["jacobi"]
+    np.testing.assert_allclose(theirs["time"], ours["time"], rtol=0, atol=1e-12)
+    for name in names:  # its CSV holds 6 decimals: half a unit of the last one, plus rounding
+        assert _max_difference(theirs, ours, name) <= 5e-7 + 1e-12, name
 
 
 AUV_STEERING = ("plant.v", "plant.r", "plant.psi", "steering.u")
