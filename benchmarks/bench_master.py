@@ -5,7 +5,8 @@
 Masters: ours (ssp.master), fmpy.ssp.simulation.simulate_ssp, Ecos (ecospy) and
 OSP libcosim (libcosimpy). Each run is a fresh child process; its cost per step
 is (wall(T) - wall(T/5)) / (steps(T) - steps(T/5)), which removes loading and
-initialisation from every tool alike. The floor is the sum over the system's
+initialisation from every tool alike; each wall time is the fastest of --repeats runs
+(the machine may be shared). The floor is the sum over the system's
 FMUs of what one step costs when an FMU is driven alone in a loop through
 fmpy's FMU2Slave: doStep only, and setReal(its connected inputs) + doStep +
 getReal(its outputs). A tool that fails on a system is reported with the
@@ -26,7 +27,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TOOLS = ("ours", "fmpy", "ecos", "libcosim")
-DEFAULT_SYSTEMS = {"benchmark-fast-sta": 2.0, "auv-slow-sta": 10.0}  # name -> simulated seconds
+DEFAULT_SYSTEMS = {"benchmark-fast-sta": 4.0, "auv-slow-sta": 20.0}  # name -> simulated seconds
 
 
 def _run_ours(path, stop, step):
@@ -111,10 +112,36 @@ def _run_floor(path, stop, step):
                 fmu.doStep(n * step, step)
                 fmu.getReal(outputs)
             full = (time.perf_counter() - began) / steps
+            raw = _raw_calls(fmu, inputs, outputs, steps, step)
             fmu.terminate()
             fmu.freeInstance()
-            costs[component.name] = (do_step * 1e6, full * 1e6)
+            costs[component.name] = (do_step * 1e6, full * 1e6, raw * 1e6)
     return costs
+
+
+def _raw_calls(fmu, inputs, outputs, steps, step):
+    """s per setReal + doStep + getReal through ctypes prototypes on the FMU's library (no fmpy wrappers)."""
+    values_call = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
+    step_call = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+
+    def raw(name, prototype):
+        return prototype(ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value)
+
+    set_real, get_real, do_step = (raw("fmi2SetReal", values_call), raw("fmi2GetReal", values_call),
+                                   raw("fmi2DoStep", step_call))
+    in_vrs = (ctypes.c_uint * max(len(inputs), 1))(*inputs)
+    out_vrs = (ctypes.c_uint * max(len(outputs), 1))(*outputs)
+    in_values = (ctypes.c_double * max(len(inputs), 1))()
+    out_values = (ctypes.c_double * max(len(outputs), 1))()
+    c, n_in, n_out = fmu.component, len(inputs), len(outputs)
+    a_in, a_out, a_vin, a_vout = (ctypes.addressof(x) for x in (in_vrs, out_vrs, in_values, out_values))
+    began = time.perf_counter()
+    for n in range(2 * steps, 3 * steps):
+        if n_in:
+            set_real(c, a_in, n_in, a_vin)
+        do_step(c, n * step, step, 1)
+        get_real(c, a_out, n_out, a_vout)
+    return (time.perf_counter() - began) / steps
 
 
 def child(tool, path, stop, step):
@@ -142,15 +169,18 @@ def spawn(tool, path, stop, step):
     return json.loads(lines[-1])
 
 
-def measure(tool, path, seconds, step):
-    """µs per macro step, from two horizons; or the reason it failed."""
+def measure(tool, path, seconds, step, repeats):
+    """µs per macro step, from two horizons, each the fastest of repeats runs; or the reason it failed."""
     short, long = seconds / 5, seconds
-    results = [spawn(tool, path, stop, step) for stop in (short, long)]
-    for result in results:
-        if "error" in result:
-            return None, result["error"]
+    walls = []
+    for stop in (short, long):
+        runs = [spawn(tool, path, stop, step) for _ in range(repeats)]
+        failed = [run["error"] for run in runs if "error" in run]
+        if failed:
+            return None, failed[0]
+        walls.append(min(run["wall"] for run in runs))
     steps = round(long / step) - round(short / step)
-    return (results[1]["wall"] - results[0]["wall"]) / steps * 1e6, None
+    return (walls[1] - walls[0]) / steps * 1e6, None
 
 
 def main(argv=None):
@@ -159,6 +189,7 @@ def main(argv=None):
     parser.add_argument("--systems", nargs="+", default=list(DEFAULT_SYSTEMS))
     parser.add_argument("--seconds", nargs="+", type=float, help="simulated seconds per system")
     parser.add_argument("--tools", nargs="+", default=list(TOOLS), choices=TOOLS)
+    parser.add_argument("--repeats", type=int, default=3, help="runs per horizon; the fastest counts (default 3)")
     args = parser.parse_args(argv)
     seconds = args.seconds or [DEFAULT_SYSTEMS.get(name, 2.0) for name in args.systems]
     sys.path.insert(0, str(ROOT))
@@ -173,17 +204,19 @@ def main(argv=None):
         floor = spawn("floor", path, min(horizon, 20000 * step), step)
         if "error" in floor:
             print(f"  floor: failed: {floor['error']}")
-            floor_do = floor_full = None
+            floor_do = floor_full = floor_raw = None
         else:
             per = floor["floor"]
-            floor_do = sum(do for do, _ in per.values())
-            floor_full = sum(full for _, full in per.values())
-            details = ", ".join(f"{c} {do:.1f}/{full:.1f}" for c, (do, full) in per.items())
-            print(f"  floor (FMU2Slave, per FMU doStep / set+doStep+get, us): {details}")
-            print(f"  floor sum: doStep {floor_do:.1f} us, set+doStep+get {floor_full:.1f} us")
+            floor_do = sum(do for do, _, _ in per.values())
+            floor_full = sum(full for _, full, _ in per.values())
+            floor_raw = sum(raw for _, _, raw in per.values())
+            details = ", ".join(f"{c} {do:.1f}/{full:.1f}/{raw:.1f}" for c, (do, full, raw) in per.items())
+            print(f"  floor per FMU, us: doStep / set+doStep+get (FMU2Slave) / set+doStep+get (raw ctypes): {details}")
+            print(f"  floor sum: doStep {floor_do:.1f} us, set+doStep+get {floor_full:.1f} us (FMU2Slave), "
+                  f"{floor_raw:.1f} us (raw ctypes)")
         costs = {}
         for tool in args.tools:
-            cost, error = measure(tool, path, horizon, step)
+            cost, error = measure(tool, path, horizon, step, args.repeats)
             costs[tool] = cost
             if error:
                 print(f"  {tool:9s} failed: {error}")
@@ -193,9 +226,9 @@ def main(argv=None):
             if cost is not None:
                 ratio = f"{ours / cost:8.2f}" if ours else "       -"
                 print(f"  {tool:9s} {cost:9.1f} {ratio}")
-        if ours and floor_full:
+        if ours and floor_do:
             print(f"  ours / floor(doStep) = {ours / floor_do:.2f}, ours / floor(set+doStep+get) = "
-                  f"{ours / floor_full:.2f}  (target <= 1.25)")
+                  f"{ours / floor_full:.2f}  (target <= 1.25), ours / raw-ctypes floor = {ours / floor_raw:.2f}")
         if ours and costs.get("ecos"):
             print(f"  ours / Ecos = {ours / costs['ecos']:.2f}  (target <= 1.0)")
 

@@ -28,19 +28,22 @@ Coupling over one step [t_n, t_n+1], components in SSD Element order:
       step late (u_n+1 = f(x_n, r_n)).
 A connection end receives factor * start + offset (ssc:LinearTransformation).
 
-Hot path: per component, one fmi2SetReal of all its inputs (straight from the
-result array when they form one contiguous block of one source, otherwise
-through a small staging buffer), one fmi2DoStep and one fmi2GetReal that
-writes the component's outputs directly into the preallocated result array.
-The FMI functions are called through ctypes prototypes on the FMU's own
-library (the FMU2Slave wrappers add two Python calls per FMI call); every
-status is checked.
+Hot path: per component and step, its inputs are gathered from the result
+array into a small buffer (factor * value + offset), then one fmi2SetReal, one
+fmi2DoStep and one fmi2GetReal that writes the component's outputs directly
+into the preallocated result array; every status is checked. All column
+indices and value references are precomputed. The loop runs in C
+(ssp/master_loop.c, compiled once per content hash into ~/.cache/auv-cosim and
+called through ctypes.PyDLL, so the GIL stays held while the Python FMUs
+re-enter the interpreter); without a C compiler the same loop runs in Python
+on ctypes prototypes of the FMU's functions.
 """
 import ctypes
 import hashlib
 import io
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -143,8 +146,6 @@ class _Slave:
         except Exception as error:
             status = getattr(error, "status", None)
             if status is None:
-                import re
-
                 match = re.search(r"status (\d)", str(error))
                 status = int(match.group(1)) if match else None
             self.fail(call, t, status)
@@ -328,11 +329,6 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
     return _table(slaves, plan, data, start, h, steps)
 
 
-def _vr_array(vrs):
-    array = (ctypes.c_uint * max(len(vrs), 1))(*vrs)
-    return array, ctypes.addressof(array)
-
-
 def _initialise(slaves, plan, data, t0):
     """Exit initialization in Element order, feeding each component the outputs of those already exited."""
     row = data[0]
@@ -397,10 +393,6 @@ class _CSlave(ctypes.Structure):
                 ("out_index", ctypes.c_long)]
 
 
-def _address(array):
-    return ctypes.addressof(array) if array is not None else None
-
-
 def _c_stepper(slaves, plan, data, t0, h, run_steps):
     """advance(n_first, n_last) running the steps in master_loop.c."""
     width = data.shape[1]
@@ -422,9 +414,9 @@ def _c_stepper(slaves, plan, data, t0, h, run_steps):
         entry.component = slave.handle
         for field in ("set_real", "get_real", "do_step"):
             setattr(entry, field, ctypes.cast(getattr(slave, field), ctypes.c_void_p).value)
-        entry.in_vrs, entry.in_index, entry.in_factor, entry.in_offset, entry.stage = map(_address, arrays)
+        entry.in_vrs, entry.in_index, entry.in_factor, entry.in_offset, entry.stage = map(ctypes.addressof, arrays)
         entry.in_count = count
-        entry.out_vrs, entry.out_count, entry.out_index = _address(outputs), len(names), first
+        entry.out_vrs, entry.out_count, entry.out_index = ctypes.addressof(outputs), len(names), first
     failure = (ctypes.c_long * 3)()
     base = data.ctypes.data
 
@@ -592,5 +584,5 @@ def run_cli(args):
     if args.plot:
         written.append(str(plot(table, args.plot, f"{name} ({args.coupling})")))
     steps = len(table) - 1
-    print(f"{name}: {steps} steps of {table['time'][1] - table['time'][0] if steps else 0:g} s "
-          f"({args.coupling}) in {wall:.2f} s wall; wrote {', '.join(written)}")
+    print(f"{name}: {steps} steps ({args.coupling}) to t = {table['time'][-1]:g} s in {wall:.2f} s wall; "
+          f"wrote {', '.join(written)}")
