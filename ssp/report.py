@@ -274,8 +274,11 @@ def _plane_metrics(table, plane, h, stop_time):
         settle, settle_ref = [], []
         for k, (ts, before, after) in enumerate(steps):
             until = steps[k + 1][0] if k + 1 < len(steps) else None
+            own = metrics.settling_time(t, table[reference], ts, before, after, until=until)
+            if math.isnan(own):
+                continue  # the smoothed reference itself does not settle before the next step or the end
             settle.append(metrics.settling_time(t, table[output], ts, before, after, until=until))
-            settle_ref.append(metrics.settling_time(t, table[reference], ts, before, after, until=until))
+            settle_ref.append(own)
         row["settling_max"] = max(settle) if settle and not any(math.isnan(s) for s in settle) else math.nan
         row["settling_reference"] = max(settle_ref) if settle_ref else math.nan
     return row
@@ -316,6 +319,24 @@ class Results:
     def __init__(self, mode, outcomes):
         self.mode = mode
         self.outcomes = {o["run"]: o for o in outcomes}
+        self._add_deviations()
+
+    def _add_deviations(self):
+        """deviation_rms: RMS over t >= AUV_TRANSIENT of y(t) - y_nominal(t), y_nominal the output of the same
+        controller with no current and no uncertainty (reading "nominal"), interpolated onto the run's traces."""
+        for run, outcome in self.outcomes.items():
+            if run.family != "auv" or not outcome["rows"] or outcome.get("traces") is None:
+                continue
+            nominal = self.outcomes.get(self.run("auv", "slow", run.controller, "nominal"))
+            if nominal is None or nominal.get("traces") is None or nominal["status"] != "ok":
+                continue
+            traces, reference = outcome["traces"], nominal["traces"]
+            t = traces["time"]
+            keep = (t >= AUV_TRANSIENT) & (t <= reference["time"][-1])
+            for row in outcome["rows"]:
+                output = PLANES[row["scope"]][1]
+                y_nominal = np.interp(t[keep], reference["time"], reference[output])
+                row["deviation_rms"] = metrics.rms(traces[output][keep] - y_nominal)
 
     def run(self, family, scenario, controller, reading="default", step=None, stop_time=None):
         if family == "benchmark":
@@ -340,7 +361,7 @@ class Results:
         return self.outcomes[run]["status"]
 
 
-METRIC_COLUMNS = ("last_quarter_max", "tracking_rms", "tracking_iae", "tracking_max", "settling_max",
+METRIC_COLUMNS = ("last_quarter_max", "tracking_rms", "tracking_iae", "tracking_max", "deviation_rms", "settling_max",
                   "settling_reference", "u_rms", "u_max", "chatter_rms", "du_sign_changes_per_s",
                   "u_variation_per_s", "over_limit", "time_over_limit", "estimation_rms", "e_rms")
 CSV_COLUMNS = ("family", "scenario", "plane", "controller", "reading", "step", "stop_time", "status") + METRIC_COLUMNS
@@ -517,39 +538,33 @@ def tracking_floor(results, plane, controller):
 
 
 def precise(results, sub, scenario, plane, controller):
-    """(RMS error - nominal floor) / reference amplitude <= PRECISE: what the disturbance adds to the error."""
+    """RMS deviation from the nominal response / reference amplitude <= PRECISE."""
     run = _auv(results, sub, scenario, controller)
     scale = reference_amplitudes()[plane]
-    floor = tracking_floor(results, plane, controller)
-    excess = (_value(results, run, plane, "tracking_rms") - floor) / scale
-    return Check(f"(RMS error - nominal floor {_fmt(floor)}) / amplitude, {scenario} {plane}, {LABELS[controller]} "
-                 f"[{run.reading}, h={run.step:g}]", excess, "<=", PRECISE, (run,))
+    return Check(f"RMS deviation from nominal / amplitude, {scenario} {plane}, {LABELS[controller]} "
+                 f"[{run.reading}, h={run.step:g}]", _value(results, run, plane, "deviation_rms") / scale,
+                 "<=", PRECISE, (run,))
 
 
 def imprecise(results, sub, scenario, plane, controller):
     return dataclasses.replace(precise(results, sub, scenario, plane, controller), relation=">=")
 
 
-def _excess(results, run, plane):
-    """RMS tracking error above the controller's nominal floor: the part the disturbance causes."""
-    return _value(results, run, plane, "tracking_rms") - tracking_floor(results, plane, run.controller)
-
-
 def better(results, sub, scenario, plane, controller="sta"):
-    """STA's error above its floor at most BETTER x the best of the two others'."""
+    """STA's deviation from its nominal response at most BETTER x the best of the two others'."""
     run = _auv(results, sub, scenario, controller)
     others = [_auv(results, sub, scenario, c) for c in CONTROLLERS if c != controller]
-    best = min(_excess(results, r, plane) for r in others)
-    ratio = _excess(results, run, plane) / best
-    return Check(f"RMS error above floor, {LABELS[controller]} / best other, {scenario} {plane} "
+    best = min(_value(results, r, plane, "deviation_rms") for r in others)
+    ratio = _value(results, run, plane, "deviation_rms") / best
+    return Check(f"RMS deviation {LABELS[controller]} / best other, {scenario} {plane} "
                  f"[{run.reading}, h={run.step:g}]", ratio, "<=", BETTER, (run,) + tuple(others))
 
 
 def deteriorates(results, sub, scenario, plane, controller):
     fast, slow = _auv(results, sub, scenario, controller), _auv(results, sub, "slow", controller)
-    ratio = _excess(results, fast, plane) / _excess(results, slow, plane)
-    return Check(f"RMS error above floor, {scenario} / slow, {plane}, {LABELS[controller]} "
-                 f"[{fast.reading}, h={fast.step:g}]", ratio, ">=", DETERIORATES, (fast, slow))
+    ratio = _value(results, fast, plane, "deviation_rms") / _value(results, slow, plane, "deviation_rms")
+    return Check(f"RMS deviation {scenario} / slow, {plane}, {LABELS[controller]} [{fast.reading}, h={fast.step:g}]",
+                 ratio, ">=", DETERIORATES, (fast, slow))
 
 
 def estimates(results, sub, scenario, plane, controller):
@@ -836,8 +851,9 @@ def figure_summary(results, path):
          "benchmark: chattering RMS", "RMS(u - 50 ms average)")
     groups = [(s, p, f"{s}\n{p}") for s in AUV_SCENARIOS for p in PLANES]
     scales = reference_amplitudes()
-    bars(axes[1][0], groups, lambda g, c: results.value(results.run("auv", g[0], c), g[1], "tracking_rms") / scales[g[1]],
-         f"AUV: RMS tracking error / reference amplitude (h = {results.mode.auv_step:g} s)", "relative RMS error")
+    bars(axes[1][0], groups, lambda g, c: results.value(results.run("auv", g[0], c), g[1], "deviation_rms") / scales[g[1]],
+         f"AUV: RMS deviation from the nominal response / reference amplitude (h = {results.mode.auv_step:g} s)",
+         "relative RMS deviation")
     axes[1][0].axhline(PRECISE, color="k", linestyle=":", linewidth=0.8)
     bars(axes[1][1], groups, lambda g, c: results.value(results.run("auv", g[0], c), g[1], "chatter_rms"),
          "AUV: chattering RMS of the fin command", "RMS(u - 50 ms average) [rad]")
@@ -924,12 +940,12 @@ def write_report_md(results, verdicts, out, wall, jobs):
     lines += ["## Rules", "",
               f"- converges: max|x| over the last quarter <= {CONVERGED:g}; does not converge: >= {NOT_CONVERGED:g}.",
               f"- smooth compared to X: chattering RMS ratio X / self >= {SMOOTHER:g}.",
-              f"- tracks precisely: the RMS tracking error exceeds the same controller's nominal floor (its RMS error "
-              f"with no current and no uncertainty, reading `nominal`) by at most {PRECISE:.0%} of the reference "
-              f"amplitude (depth step {reference_amplitudes()['diving']:g} m, heading amplitude "
-              f"{reference_amplitudes()['steering']:g} rad); fails to track: that excess >= {PRECISE:.0%}.",
-              f"- better accuracy than the others: RMS error <= {BETTER:g} x the better of the two others.",
-              f"- deteriorates: fast-current RMS error >= {DETERIORATES:g} x slow-current RMS error.",
+              f"- tracks precisely: the RMS deviation of the output from the same controller's nominal response "
+              f"(no current, no uncertainty: reading `nominal`, which shows the tracking the reference allows) is "
+              f"at most {PRECISE:.0%} of the reference amplitude (depth step {reference_amplitudes()['diving']:g} m, "
+              f"heading amplitude {reference_amplitudes()['steering']:g} rad); fails to track: >= {PRECISE:.0%}.",
+              f"- better accuracy than the others: RMS deviation <= {BETTER:g} x the better of the two others'.",
+              f"- deteriorates: fast-current RMS deviation >= {DETERIORATES:g} x the slow-current one.",
               f"- estimates e precisely: RMS(e - e_hat) <= {ESTIMATES:g} x RMS(e).",
               f"- faster convergence: depth settling time (2 % band) <= the others' best + {SETTLING_SLACK:g} s.",
               f"- within acceptable control signals: max|u| <= {metrics.FIN_LIMIT} rad (fin limit).",
@@ -970,13 +986,14 @@ def write_report_md(results, verdicts, out, wall, jobs):
             rows.append((run.scenario, plane, LABELS.get(run.controller, run.controller), run.reading, f"{run.step:g}",
                          f"{run.stop_time:g}", _m(results, run, plane, "tracking_rms"),
                          _m(results, run, plane, "tracking_iae"), _m(results, run, plane, "tracking_max"),
+                         _m(results, run, plane, "deviation_rms"),
                          _m(results, run, plane, "settling_max") if plane == "diving" else "",
                          _m(results, run, plane, "u_rms"), _m(results, run, plane, "u_max"),
                          _m(results, run, plane, "chatter_rms"), _m(results, run, plane, "du_sign_changes_per_s"),
                          _m(results, run, plane, "time_over_limit"), _m(results, run, plane, "estimation_rms")))
     rows.sort(key=lambda r: (r[0], r[1], r[3] != "default", r[3], -float(r[4]), r[2]))
     lines += [_table_md(("current", "plane", "controller", "reading", "h [s]", "T [s]", "RMS error", "IAE", "max error",
-                         "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", "time |u| > 0.349",
+                         "RMS dev. from nominal", "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", "time |u| > 0.349",
                          "RMS(e - e_hat)"), rows), ""]
     settle = results.value(results.run("auv", "slow", "sta"), "diving", "settling_reference")
     lines += ["Notes on the measured numbers:", "",
@@ -986,8 +1003,8 @@ def write_report_md(results, verdicts, out, wall, jobs):
               "current or uncertainty (nominal floor, RMS " + ", ".join(
                   f"{LABELS[c]} {_fmt(tracking_floor(results, 'steering', c))} rad" for c in CONTROLLERS)
               + "): the steering reference is x_r = [0, psi_r', psi_r] (v_r = 0) while turning makes the vehicle "
-              "sway, so sigma = 0 does not mean psi = psi_r. The precision rule therefore measures the error the "
-              "disturbance adds to that floor.",
+              "sway, so sigma = 0 does not mean psi = psi_r. The precision rules therefore measure the deviation "
+              "from each controller's nominal response (what current and uncertainty change), not psi - psi_r.",
               "- Failed runs (a loop that diverges until an FMU reports a non-finite control) show as 'diverged'; "
               "every check on them fails.", ""]
     failed = [(run, outcome["status"]) for run, outcome in results.outcomes.items() if outcome["status"] != "ok"]
