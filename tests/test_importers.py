@@ -358,7 +358,6 @@ def test_auv_archive_in_tool_against_master_jacobi(auv_runs, tool):
     # test_auv_archive_differs_only_by_initialisation shows this is the whole cause.
     assert _max_difference(theirs, ours, "plant.psi") <= 1e-3
     assert _rms_difference(theirs, ours, "plant.r") <= 5e-3
-    assert _max_difference(theirs, ours, "plant.psi") > 1e-7
 
 
 def test_auv_archive_differs_only_by_initialisation(fmu_dir, tmp_path):
