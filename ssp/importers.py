@@ -14,10 +14,14 @@ FMU steps from the outputs of the previous communication point. Both initialise
 alike: start values and parameters are set, all FMUs enter initialization mode,
 outputs are propagated to connected inputs once per FMU (while still in
 initialization mode), then every FMU exits initialization mode and the outputs
-after initialisation are propagated once more before the first step.
+after initialisation are propagated once more before the first step. So a
+controller that computes its first output when it exits initialization mode sees
+the other FMUs' outputs as read in initialization mode (for the project's slaves:
+their start values). Time: libcosim counts integer nanoseconds; Ecos accumulates
+t += h in floating point (3000 steps of 1e-3 end 2e-13 away from 3.0).
 
-A Python crash inside a native importer would take the caller with it; use
-:func:`run_isolated` to run any function of this module in a child process.
+A crash (e.g. a segfault) inside a native importer would take the calling process
+with it; :func:`run_isolated` runs any function of this module in a child process.
 
 A non-Python host (a C program, the Ecos command line) needs the interpreter the
 FMUs run on: :func:`native_host_environment` gives LD_PRELOAD, PYTHONHOME and PYTHONPATH.
