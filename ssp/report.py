@@ -995,6 +995,7 @@ def write_report_md(results, verdicts, out, wall, jobs):
     lines += [_table_md(("current", "plane", "controller", "reading", "h [s]", "T [s]", "RMS error", "IAE", "max error",
                          "RMS dev. from nominal", "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", "time |u| > 0.349",
                          "RMS(e - e_hat)"), rows), ""]
+    lines += step_effect_section(results) + fin_saturation_section(results)
     settle = results.value(results.run("auv", "slow", "sta"), "diving", "settling_reference")
     lines += ["Notes on the measured numbers:", "",
               f"- The depth reference itself needs {_fmt(settle)} s to settle inside the 2 % band after each step "
@@ -1016,6 +1017,65 @@ def write_report_md(results, verdicts, out, wall, jobs):
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def step_effect_section(results):
+    """Chattering and accuracy against the communication step: benchmark fast disturbance and one AUV current."""
+    mode = results.mode
+    lines = ["## Communication step and chattering", ""]
+    rows = []
+    for h in (mode.benchmark_step,) + mode.benchmark_coarse_steps:
+        for controller in CONTROLLERS:
+            run = results.run("benchmark", "fast", controller, step=h)
+            rows.append(("benchmark 5 sin(1.2 t)", "states", LABELS[controller], f"{h:g}", f"{run.stop_time:g}",
+                         "max|x| " + _m(results, run, "states", "last_quarter_max"), _m(results, run, "states", "chatter_rms"),
+                         _m(results, run, "states", "du_sign_changes_per_s"), _m(results, run, "states", "u_variation_per_s")))
+    scenario, stop, steps = mode.step_effect
+    for plane in PLANES:
+        for h in steps:
+            for controller in CONTROLLERS:
+                run = results.run("auv", scenario, controller, step=h, stop_time=stop)
+                rows.append((f"AUV {scenario}", plane, LABELS[controller], f"{h:g}", f"{stop:g}",
+                             "RMS error " + _m(results, run, plane, "tracking_rms"), _m(results, run, plane, "chatter_rms"),
+                             _m(results, run, plane, "du_sign_changes_per_s"), _m(results, run, plane, "u_variation_per_s")))
+    lines += [_table_md(("system", "plane", "controller", "h [s]", "T [s]", "accuracy", "chatter RMS",
+                         "du sign changes/s", "TV(u)/s"), rows), ""]
+    coarse, fine = max(steps), min(steps)
+    for plane in PLANES:
+        values = {h: [results.value(results.run("auv", scenario, "sta", step=h, stop_time=stop), plane, metric)
+                      for metric in ("chatter_rms", "u_variation_per_s")] for h in (coarse, fine)}
+        lines.append(f"- STA-SMC, AUV {scenario} {plane}: from h = {coarse:g} to {fine:g} s the chattering RMS changes "
+                     f"by a factor {_fmt(values[fine][0] / values[coarse][0])} while the total variation of u per "
+                     f"second changes by {_fmt(values[fine][1] / values[coarse][1])} (switching amplitude shrinks "
+                     f"with h, the switching itself does not go away).")
+    lines.append("")
+    return lines
+
+
+def fin_saturation_section(results):
+    """What clamping the fins at +-0.349 rad changes, next to how far the free commands exceed it."""
+    mode = results.mode
+    scenarios, controllers = mode.fin_saturation
+    lines = ["## Fin saturation (+-0.349 rad)", ""]
+    rows, lost, total = [], 0, 0
+    for scenario in scenarios:
+        for plane in PLANES:
+            for controller in controllers:
+                free = results.run("auv", scenario, controller)
+                clamped = results.run("auv", scenario, controller, "fin-saturation")
+                scale = reference_amplitudes()[plane]
+                deviation = _value(results, clamped, plane, "deviation_rms") / scale
+                total += 1
+                lost += not deviation <= PRECISE
+                rows.append((scenario, plane, LABELS[controller], _m(results, free, plane, "u_max"),
+                             _m(results, free, plane, "time_over_limit"), _m(results, free, plane, "tracking_rms"),
+                             _m(results, clamped, plane, "tracking_rms"), _fmt(deviation)))
+    lines += [_table_md(("current", "plane", "controller", "max|u| free [rad]", "time |u| > 0.349 (free)",
+                         "RMS error free", "RMS error clamped", "deviation clamped / amplitude"), rows), ""]
+    lines += [f"- With the plant's fins clamped (controllers unchanged, so their integrators wind up), {lost} of "
+              f"{total} plane runs lose precise tracking (deviation > {PRECISE:.0%} of the amplitude): the currents "
+              "(49)-(51), in input units, need more than the fin limit (the slow current alone is 1 rad).", ""]
+    return lines
 
 
 def write_readme_section(verdicts, all_settings, out, summary):
