@@ -358,6 +358,8 @@ def _loop_library():
                   Path(tempfile.gettempdir()) / f"auv-cosim-{os.getuid()}"):
         target = cache / f"master_loop-{digest}.so"
         try:
+            if cache.is_dir() and cache.stat().st_uid != os.getuid():
+                continue  # never load a library another user could have placed
             if not target.is_file():
                 if compiler is None:
                     return None
