@@ -68,6 +68,7 @@ class CosimSlave(Fmi2Slave):
         self.failure = None
         self.start_time = 0.0
         self.initialized = False
+        self.initializing = False
         # value reference -> attribute name, per FMI type: readable variables, and the
         # settable ones (inputs and parameters); fixed parameters refuse changes after init
         self._readable = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
@@ -108,8 +109,9 @@ class CosimSlave(Fmi2Slave):
                                variability=Fmi2Variability.continuous, description=description), float(start))
 
     def real_output(self, name, start, unit, description):
+        """An output computed in initialisation mode (initial="calculated"); start is its value before."""
         self._declare(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                               initial=Fmi2Initial.exact, description=description), float(start))
+                               initial=Fmi2Initial.calculated, description=description), float(start))
 
     # -- what a slave implements ------------------------------------------------
     def initialize(self):
@@ -139,6 +141,8 @@ class CosimSlave(Fmi2Slave):
 
     # -- get and set: pythonfmu's versions raise (fmi2Fatal) on a wrong reference ---------
     def _get(self, kind, references, convert):
+        if self.initializing:
+            self._initial_outputs()
         names = self._readable[kind]
         try:
             return [convert(getattr(self, names[vr])) for vr in references]
@@ -183,7 +187,22 @@ class CosimSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self._set("String", vrs, values)
 
+    def enter_initialization_mode(self):
+        self.initializing = True
+
+    def _initial_outputs(self):
+        """Outputs read in initialisation mode follow the parameters and inputs set so far.
+
+        Importers such as libcosim and Ecos propagate outputs read in initialisation
+        mode before they leave it. A bad parameter is reported when leaving it.
+        """
+        try:
+            self.initialize()
+        except Exception:
+            pass
+
     def exit_initialization_mode(self):
+        self.initializing = False
         self.initialized = True
         try:
             self.initialize()

@@ -106,6 +106,13 @@ def _complete_model_description(xml_bytes):
     for unit in units:
         ET.SubElement(ET.SubElement(definitions, "Unit", name=unit), "BaseUnit", BASE_UNITS[unit])
     root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
+    structure = root.find("ModelStructure")
+    outputs = structure.find("Outputs")
+    if outputs is not None:  # outputs are initial="calculated": they are initial unknowns too
+        unknowns = ET.Element("InitialUnknowns")
+        for output in outputs:
+            ET.SubElement(unknowns, "Unknown", index=output.get("index"))
+        structure.insert(list(structure).index(outputs) + 1, unknowns)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

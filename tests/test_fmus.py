@@ -38,8 +38,10 @@ def test_fmu_is_valid_and_fully_described(fmu_dir, name):
     for variable in root.iter("ScalarVariable"):
         assert variable.get("causality") and variable.get("variability") and variable.get("description"), \
             variable.get("name")
-        if variable.get("causality") in ("parameter", "output"):
+        if variable.get("causality") == "parameter":
             assert variable.get("initial") == "exact", variable.get("name")
+        if variable.get("causality") == "output":
+            assert variable.get("initial") == "calculated", variable.get("name")
         real = variable.find("Real")
         if real is not None:
             assert real.get("unit"), variable.get("name")
@@ -309,3 +311,20 @@ def test_wrong_references_and_late_parameter_changes_give_fmi2_error(fmu_dir, ca
     controller.step(0.0, 1e-3, x1=0.5)  # the instance is still usable
     assert controller.get("sigma") == [0.5]
     controller.close()
+
+
+def test_outputs_in_initialisation_mode_follow_parameters_and_inputs(fmu_dir):
+    """Importers that propagate during initialisation mode (libcosim, Ecos) see the initial outputs."""
+    reference = FmuInstance(fmu_dir / "Reference.fmu", heading_amplitude=0.4, heading_omega=0.2)
+    assert reference.get("psi_r", "r_r") == pytest.approx([0.0, 0.4 * 0.2])
+    plant = FmuInstance(fmu_dir / "ThirdOrderPlant.fmu", x1_0=0.5)
+    assert plant.get("x1") == [0.5]
+    controller = FmuInstance(fmu_dir / "StaSmc.fmu", **BENCH)
+    controller.set(x1=0.5, x2=1.0, x3=1.0)
+    law = SlidingModeController(((0, 1, 0), (0, 0, 1), (0, 0, 0)), (0, 0, 1), paper.SURFACE_BENCHMARK, paper.K,
+                                Sta(0.2, 5.0, "sigma", 0.2))
+    law.update(0.5, 1.0, 1.0, 0, 0, 0, 0, 0, 0)
+    assert controller.get("u", "sigma") == pytest.approx([law.u, law.sigma])
+    for instance in (reference, plant, controller):
+        instance.slave.exitInitializationMode()
+        instance.close()

@@ -305,30 +305,6 @@ AUV_DIVING = ("plant.q", "plant.theta", "plant.z", "diving.u")
 AUV_SYSTEM = "auv-slow-sta"
 
 
-def _with_parameter(source, target, component, name, kind, value):
-    """A copy of the .ssp source with one more parameter bound on one component."""
-    with zipfile.ZipFile(source) as archive:
-        entries = {info.filename: archive.read(info.filename) for info in archive.infolist()}
-    root = etree.fromstring(entries["SystemStructure.ssd"])
-    namespaces = {"ssd": NAMESPACES["ssd"], "ssv": NAMESPACES["ssv"]}
-    (element,) = root.xpath(f"//ssd:Component[@name='{component}']", namespaces=namespaces)
-    parameters = element.find("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/ssv:ParameterSet/"
-                              "ssv:Parameters", namespaces)
-    if parameters is None:
-        binding = etree.SubElement(etree.SubElement(element, f"{{{NAMESPACES['ssd']}}}ParameterBindings"),
-                                   f"{{{NAMESPACES['ssd']}}}ParameterBinding")
-        parameter_set = etree.SubElement(etree.SubElement(binding, f"{{{NAMESPACES['ssd']}}}ParameterValues"),
-                                         f"{{{NAMESPACES['ssv']}}}ParameterSet", version="1.0", name=PARAMETER_SET)
-        parameters = etree.SubElement(parameter_set, f"{{{NAMESPACES['ssv']}}}Parameters")
-    parameter = etree.SubElement(parameters, f"{{{NAMESPACES['ssv']}}}Parameter", name=name)
-    etree.SubElement(parameter, f"{{{NAMESPACES['ssv']}}}{kind}", value=str(value))
-    entries["SystemStructure.ssd"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
-        for filename, data in entries.items():
-            archive.writestr(filename, data)
-    return target
-
-
 @pytest.fixture(scope="module")
 def auv_runs(fmu_dir):
     return _ssp_runs(fmu_dir / f"{AUV_SYSTEM}.ssp", list(AUV_STEERING + AUV_DIVING))
@@ -343,33 +319,14 @@ def test_auv_archive_libcosim_equals_ecos(auv_runs):
 
 @pytest.mark.parametrize("tool", ["libcosim", "ecos"])
 def test_auv_archive_in_tool_against_master_jacobi(auv_runs, tool):
+    """The tools propagate outputs read in initialisation mode and then leave it all at
+    once; the master leaves it component by component. The FMUs compute their outputs
+    in initialisation mode from what is set so far, so both start alike (the heading
+    reference's r_r(0) = 0.05 rad/s included) and differ by rounding only (measured
+    2e-14 on states, 2e-11 on u, |u| ~ 30)."""
     ours, theirs = auv_runs["jacobi"], auv_runs[tool]
-    # Diving plane: its reference (depth steps from t = 10 s) and the plant start at
-    # the FMUs' start values, so the initialisations agree: rounding only
-    # (measured 2e-14 on states, 2e-11 on u, |u| ~ 30).
-    for name in AUV_DIVING:
-        tolerance = 1e-10 if name.endswith(".u") else 1e-12
-        assert _max_difference(theirs, ours, name) <= tolerance, name
-    # Steering plane: the heading reference's yaw rate at t = 0 is r_r(0) = 0.05 rad/s,
-    # but 0 (its start value) in initialization mode, so the tools' steering
-    # controller computes its first output from r_r = 0. The tools and the master
-    # then differ by a transient the loop does not quite forget within 3 s under
-    # STA (measured: psi <= 1.1e-4 rad, r <= 2.9e-3 rad/s, final psi 2e-5 rad);
-    # test_auv_archive_differs_only_by_initialisation shows this is the whole cause.
-    assert _max_difference(theirs, ours, "plant.psi") <= 1e-3
-    assert _rms_difference(theirs, ours, "plant.r") <= 5e-3
-
-
-def test_auv_archive_differs_only_by_initialisation(fmu_dir, tmp_path):
-    """With a constant heading reference (outputs at t = 0 equal to their start values)
-    the steering plane agrees with the master as closely as the diving plane."""
-    variant = _with_parameter(fmu_dir / f"{AUV_SYSTEM}.ssp", tmp_path / "constant-heading.ssp",
-                              "reference", "heading_amplitude", "Real", 0.0)
-    names = list(AUV_STEERING)
-    ours = simulate(variant, stop_time=SSP_STOP, step=SSP_STEP, coupling="jacobi", outputs=names)[1:]
-    theirs = importers.run_isolated(importers.run_ssp_libcosim, str(variant), SSP_STOP, SSP_STEP, names)
-    assert np.ptp(ours["plant.psi"]) > 1e-4 and np.ptp(ours["steering.u"]) > 1.0  # the current still drives it
-    for name in names:
+    assert np.ptp(ours["plant.psi"]) > 1e-4 and np.ptp(ours["steering.u"]) > 1.0  # both planes move
+    for name in AUV_STEERING + AUV_DIVING:
         tolerance = 1e-10 if name.endswith(".u") else 1e-12
         assert _max_difference(theirs, ours, name) <= tolerance, name
 
