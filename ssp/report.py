@@ -38,14 +38,14 @@ import numpy as np
 
 from plant_fmu.reference_slave import DEFAULTS as REFERENCE_DEFAULTS
 from ssp import metrics
-from ssp.scenarios import CONTROLLER_TITLES, SYSTEMS
+from ssp.scenarios import SYSTEMS
 
 CONTROLLERS = ("signdo", "ude", "sta")
 LABELS = {"signdo": "signDO-SMC", "ude": "UDE-SMC", "sta": "STA-SMC"}
 COLOURS = {"signdo": "tab:red", "ude": "tab:blue", "sta": "tab:green"}
 BENCHMARK_DISTURBANCES = {"slow": "sin(0.2 t)", "fast": "5 sin(1.2 t)"}
 AUV_SCENARIOS = {"slow": "slow current (49)", "fast1": "fast current (50)", "fast2": "fast current (51)"}
-PLANES = {  # plane: (controller component, output, reference, rate, lumped e, paper figures)
+PLANES = {  # plane: (controller component, output, reference, rate, lumped e)
     "diving": ("diving", "plant.z", "reference.z_r", "plant.q", "plant.e_z"),
     "steering": ("steering", "plant.psi", "reference.psi_r", "plant.r", "plant.e_y"),
 }
@@ -210,10 +210,10 @@ AUV_OUTPUTS = ("plant.psi", "plant.r", "plant.z", "plant.q", "plant.e_y", "plant
                "diving.e_hat")
 
 
-def depth_steps(stop_time):
+def depth_steps(system, stop_time):
     """[(time, level before, level after)] of the depth reference's switches up to stop_time."""
     depth = REFERENCE_DEFAULTS["depth"]
-    overrides = dict(SYSTEMS["auv-slow-sta"].component("reference").parameters)
+    overrides = dict(SYSTEMS[system].component("reference").parameters)
     params = {key: overrides.get(f"depth_{key}", value) for key, value in depth.items()}
     if params["mode"] != "steps":
         return []
@@ -259,7 +259,7 @@ def _benchmark_metrics(table, h):
             "e_rms": metrics.rms(table["plant.e"][t >= quarter])}
 
 
-def _plane_metrics(table, plane, h, stop_time):
+def _plane_metrics(table, plane, system, h, stop_time):
     component, output, reference, _, lumped = PLANES[plane]
     t = table["time"]
     transient = min(AUV_TRANSIENT, 0.5 * t[-1])
@@ -270,7 +270,7 @@ def _plane_metrics(table, plane, h, stop_time):
     row["estimation_rms"] = metrics.estimation_error_rms(t, table[lumped], table[f"{component}.e_hat"], transient)
     row["e_rms"] = metrics.rms(table[lumped][t >= transient])
     if plane == "diving":
-        steps = depth_steps(stop_time)
+        steps = depth_steps(system, stop_time)
         settle, settle_ref = [], []
         for k, (ts, before, after) in enumerate(steps):
             until = steps[k + 1][0] if k + 1 < len(steps) else None
@@ -303,7 +303,7 @@ def execute(run, archive, fmus_dir):
     elif run.family == "benchmark":
         result["rows"] = [_benchmark_metrics(table, run.step)]
     else:
-        result["rows"] = [_plane_metrics(table, plane, run.step, run.stop_time) for plane in PLANES]
+        result["rows"] = [_plane_metrics(table, plane, run.system, run.step, run.stop_time) for plane in PLANES]
     result["traces"] = _decimate(table, outputs)
     zoom_start = max(0.0, table["time"][-1] - 2 * ZOOM)
     result["zoom"] = _zoom(table, [n for n in outputs if n.endswith(".u")], zoom_start)
