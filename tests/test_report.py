@@ -2,8 +2,9 @@
 
 The benchmark runs use the paper's setting (h = 1e-4, 40 s: design notes, the
 claims need h = 1e-4) through ssp.master on the project's .ssp archives. Six runs
-of 400k steps cost about 9 s each through fmpy; run two at a time (the report's own
-process pool) they take about 30 s on two cores, so no cheaper setting is needed.
+of 400k steps cost about 7 s each through the master; run two at a time (the report's
+own process pool) they take about 22 s on two cores, so the paper's horizon is kept
+(no shorter horizon or coarser step is needed; h = 1e-3 would not test the claims).
 The thresholds are the paper's wording made numeric: "converges" = max |x| over the
 last quarter of the run below 1e-3 (0.1 % of |x0|), "does not converge" = above
 1e-2; "chatters" = at least 10x the high-frequency RMS of the others.
