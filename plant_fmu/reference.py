@@ -8,15 +8,23 @@ A scalar signal y(t) provides y and its first three derivatives:
             if period > 0, every period after it; each switch passes through
             1/(tau s + 1)^3 in closed form, so y is three times differentiable
   sine:     y = offset + amplitude * sin(omega t + phase)
-The plane references are kinematically consistent:
-  steering x_r = [0, psi', psi],        dx_r = [0, psi'', psi']
+The plane references are trajectories of the nominal planes (eqs. 2-5), so that
+sigma = 0 means x = x_r:
+  steering x_r = [v_r, psi', psi],      dx_r = [v_r', psi'', psi']
   diving   x_r = [z''/c, z'/c, z],      dx_r = [z'''/c, z''/c, z'],  c = depth_sign * u0
-(theta = z'/c follows from z' = c theta, eq. 4; q = theta').
+(theta = z'/c follows from z' = c theta, eq. 4; q = theta'; the stern plane
+acts on q' directly). The sway v_r is not free: eliminating the rudder between
+the v' and r' rows of eq. (3) leaves the sway dynamics
+  v' = p v + q1 r + q2 r',  p = a11 - b1 a21 / b2,  q1 = a12 - b1 a22 / b2,  q2 = b1 / b2,
+stable for the NPS AUV II (p = -0.32 1/s at u0 = 1.8288 m/s). v_r is its
+response to the heading: the steady-state sinusoid for 'sine'; for 'steps' the
+exact response to each smoothed switch, from v_r = 0 before the first one.
 """
+import cmath
 import math
 
 SIGNAL_MODES = frozenset({"constant", "steps", "sine"})
-_SETTLED = 60.0  # switches older than 60 tau have reached their level to rounding
+_SETTLED = 60.0  # a response older than 60 time constants has settled to rounding
 
 
 class Signal:
@@ -43,20 +51,24 @@ class Signal:
             return self.offset + a * s, a * w * c, -a * w * w * s, -a * w * w * w * c
         return self._steps(t)
 
-    def _steps(self, t):
+    def switches(self, t, settled_time):
+        """'steps': (number of switches up to t, [(sign, age)] of those younger than settled_time)."""
         if t < self.start_time:
-            return self.offset, 0.0, 0.0, 0.0
+            return 0, []
         if self.period > 0.0:
             count = math.floor((t - self.start_time) / self.period) + 1
-            oldest = max(0, count - 1 - math.ceil(_SETTLED * self.tau / self.period))
+            oldest = max(0, count - 1 - math.ceil(settled_time / self.period))
         else:
             count, oldest = 1, 0
+        return count, [(1.0 if k % 2 == 0 else -1.0, t - (self.start_time + k * self.period))
+                       for k in range(oldest, count)]
+
+    def _steps(self, t):
+        count, recent = self.switches(t, _SETTLED * self.tau)
         a = 1.0 / self.tau
         y = count % 2  # sum of the switch signs +1, -1, +1, ... once settled
         dy = ddy = dddy = 0.0
-        for k in range(oldest, count):
-            sign = 1.0 if k % 2 == 0 else -1.0
-            s = t - (self.start_time + k * self.period)
+        for sign, s in recent:
             decay = math.exp(-a * s)
             y -= sign * decay * (1.0 + a * s + 0.5 * (a * s) ** 2)
             dy += sign * a * decay * 0.5 * (a * s) ** 2
@@ -66,10 +78,55 @@ class Signal:
         return self.offset + amp * y, amp * dy, amp * ddy, amp * dddy
 
 
-def steering_reference(heading, t):
+class SwayDynamics:
+    """v' = p v + q1 r + q2 r': the nominal sway with the rudder eliminated (eq. 3)."""
+
+    def __init__(self, a, b):
+        if b[1] == 0.0:
+            raise ValueError("b[2] = 0: the rudder does not reach the yaw rate")
+        self.p = a[0][0] - b[0] * a[1][0] / b[1]
+        self.q1 = a[0][1] - b[0] * a[1][1] / b[1]
+        self.q2 = b[0] / b[1]
+        if not self.p < 0.0:
+            raise ValueError(f"sway dynamics pole p = {self.p!r} is not stable: no bounded v_r")
+
+    def response(self, heading, t):
+        """(v_r, v_r') driven by the heading signal's r = psi' and r' = psi''."""
+        _, r, dr, _ = heading.derivatives(t)
+        if heading.mode == "constant":
+            v = 0.0
+        elif heading.mode == "sine":
+            w = heading.omega
+            gain = heading.amplitude * w * complex(self.q1, w * self.q2) / complex(-self.p, w)
+            v = (gain * cmath.exp(1j * (w * t + heading.phase))).real
+        else:
+            settled = _SETTLED * max(heading.tau, -1.0 / self.p)
+            _, recent = heading.switches(t, settled)
+            v = heading.amplitude * sum(sign * self._switch(s, 1.0 / heading.tau) for sign, s in recent)
+        return v, self.p * v + self.q1 * r + self.q2 * dr
+
+    def _switch(self, s, a):
+        """Sway response to one unit switch of age s smoothed by 1/(s/a + 1)^3, from v = 0.
+
+        r = g'(s) = a^3 s^2 / 2 e^(-a s); with r' = g'' and an integration by parts
+        v = q2 g'(s) + (q1 + p q2) J(s),  J(s) = int_0^s e^(p (s - x)) g'(x) dx
+          = a^3 / beta^3 [e^(p s) - e^(-a s) (1 + beta s + (beta s)^2 / 2)],  beta = a + p.
+        """
+        p, beta = self.p, a + self.p
+        g1 = 0.5 * a ** 3 * s * s * math.exp(-a * s)
+        bs = beta * s
+        if abs(bs) < 1e-3:  # the bracket is e^(-a s) ((beta s)^3 / 6 + (beta s)^4 / 24 + ...)
+            j = a ** 3 * s ** 3 * math.exp(-a * s) * (1.0 / 6.0 + bs / 24.0 + bs * bs / 120.0)
+        else:
+            j = a ** 3 / beta ** 3 * (math.exp(p * s) - math.exp(-a * s) * (1.0 + bs + 0.5 * bs * bs))
+        return self.q2 * g1 + (self.q1 + p * self.q2) * j
+
+
+def steering_reference(heading, sway, t):
     """(x_r, dx_r) of the steering plane [v r psi] from the heading signal."""
     psi, dpsi, ddpsi, _ = heading.derivatives(t)
-    return (0.0, dpsi, psi), (0.0, ddpsi, dpsi)
+    v, dv = sway.response(heading, t)
+    return (v, dpsi, psi), (dv, ddpsi, dpsi)
 
 
 def diving_reference(depth, t, u0, depth_sign):

@@ -1,7 +1,8 @@
 """Reference FMU: x_r and dx_r/dt of the steering and diving planes."""
 from plant_fmu import nps_auv2
 from plant_fmu.fmi_base import CosimSlave, ModelError, choice, finite, positive
-from plant_fmu.reference import SIGNAL_MODES, Signal, diving_reference, steering_reference
+from plant_fmu.auv import steering_matrices
+from plant_fmu.reference import SIGNAL_MODES, Signal, SwayDynamics, diving_reference, steering_reference
 
 SIGNAL_PARAMETERS = (  # name, unit suffix of the signal, description
     ("offset", "", "offset"),
@@ -19,7 +20,7 @@ DEFAULTS = {
               "tau": 1.5, "omega": 0.0, "phase": 0.0},
 }
 OUTPUTS = {
-    "v_r": ("m/s", "reference sway velocity (0)"), "r_r": ("rad/s", "reference yaw rate psi_r'"),
+    "v_r": ("m/s", "reference sway velocity: the nominal sway response to the heading"), "r_r": ("rad/s", "reference yaw rate psi_r'"),
     "psi_r": ("rad", "reference heading"),
     "dv_r": ("m/s2", "d/dt v_r"), "dr_r": ("rad/s2", "d/dt r_r"), "dpsi_r": ("rad/s", "d/dt psi_r"),
     "q_r": ("rad/s", "reference pitch rate theta_r'"), "theta_r": ("rad", "reference pitch z_r'/(depth_sign u0)"),
@@ -37,6 +38,7 @@ class Reference(CosimSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.real_parameter("u0", nps_auv2.DESIGN_SPEED, "m/s", "surge speed u0 (as in the plant)")
+        self.real_parameter("rho", nps_auv2.RHO, "kg/m3", "water density (as in the plant): nominal sway dynamics")
         self.integer_parameter("depth_sign", 1, "+1 z positive up, -1 NED depth (as in the plant)")
         for signal, unit in (("heading", "rad"), ("depth", "m")):
             defaults = DEFAULTS[signal]
@@ -46,10 +48,14 @@ class Reference(CosimSlave):
                 self.real_parameter(f"{signal}_{key}", defaults[key], own_unit or unit, f"{signal} {text}")
         for name, (unit, text) in OUTPUTS.items():
             self.real_output(name, 0.0, unit, text)
-        self.heading = self.depth = None
+        self.heading = self.depth = self.sway = None
 
     def initialize(self):
         self.speed = positive("u0", self.u0)
+        try:
+            self.sway = SwayDynamics(*steering_matrices(self.speed, positive("rho", self.rho)))
+        except ValueError as error:
+            raise ModelError(f"u0 = {self.u0!r}, rho = {self.rho!r}: {error}") from None
         if self.depth_sign not in (1, -1):
             raise ModelError(f"depth_sign = {self.depth_sign!r} must be +1 or -1")
         signals = []
@@ -65,7 +71,7 @@ class Reference(CosimSlave):
         self._outputs(self.start_time)
 
     def _outputs(self, t):
-        (self.v_r, self.r_r, self.psi_r), (self.dv_r, self.dr_r, self.dpsi_r) = steering_reference(self.heading, t)
+        (self.v_r, self.r_r, self.psi_r), (self.dv_r, self.dr_r, self.dpsi_r) = steering_reference(self.heading, self.sway, t)
         (self.q_r, self.theta_r, self.z_r), (self.dq_r, self.dtheta_r, self.dz_r) = diving_reference(
             self.depth, t, self.speed, self.depth_sign)
 

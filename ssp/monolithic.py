@@ -18,9 +18,9 @@ import numpy as np
 from lxml import etree
 
 from controller_fmu.laws import SignDo, SlidingModeController, Sta, Ude
-from plant_fmu.auv import auv_planes
+from plant_fmu.auv import auv_planes, steering_matrices
 from plant_fmu.current import current_profile
-from plant_fmu.reference import Signal, diving_reference, steering_reference
+from plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
 from plant_fmu.third_order import third_order_plant
 from ssp.master import COUPLINGS, _grid, resolve_system
 from ssp.ssd_reader import SspError, read_ssp
@@ -124,11 +124,12 @@ class ReferenceModel:
 
     def __init__(self, p, t0):
         self.t0, self.u0, self.depth_sign = t0, p["u0"], p["depth_sign"]
+        self.sway = SwayDynamics(*steering_matrices(p["u0"], p["rho"]))
         self.heading, self.depth = (Signal(p[f"{s}_mode"], **{k: p[f"{s}_{k}"] for k in self._KEYS})
                                     for s in ("heading", "depth"))
 
     def at(self, t):
-        steering = steering_reference(self.heading, t)
+        steering = steering_reference(self.heading, self.sway, t)
         diving = diving_reference(self.depth, t, self.u0, self.depth_sign)
         return dict(zip(self.outputs, steering[0] + steering[1] + diving[0] + diving[1]))
 

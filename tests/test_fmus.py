@@ -12,7 +12,7 @@ from scipy.linalg import expm as scipy_expm
 from controller_fmu.laws import SignDo, SlidingModeController, Sta, Ude
 from plant_fmu import paper
 from plant_fmu.auv import auv_planes, diving_matrices, steering_matrices
-from plant_fmu.reference import Signal, diving_reference, steering_reference
+from plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
 from ssp.fmu_build import FMUS
 from tests.fmu_runner import FmuInstance
 
@@ -129,12 +129,13 @@ def test_reference_outputs_the_signals(fmu_dir):
     reference = FmuInstance(fmu_dir / "Reference.fmu").initialize()
     heading, depth = Signal("sine", amplitude=0.5, omega=0.1), Signal("steps", amplitude=-2.0, start_time=10.0,
                                                                       period=40.0, tau=1.5)
+    sway = SwayDynamics(*steering_matrices())
     names = ("v_r", "r_r", "psi_r", "dv_r", "dr_r", "dpsi_r", "q_r", "theta_r", "z_r", "dq_r", "dtheta_r", "dz_r")
     h = 0.25
     for n in range(400):
         reference.step(n * h, h)
         t = (n + 1) * h
-        (xy, dxy), (xz, dxz) = steering_reference(heading, t), diving_reference(depth, t, 1.8288, 1)
+        (xy, dxy), (xz, dxz) = steering_reference(heading, sway, t), diving_reference(depth, t, 1.8288, 1)
         assert reference.get(*names) == pytest.approx([*xy, *dxy, *xz, *dxz], abs=1e-12)
     reference.close()
 

@@ -109,3 +109,37 @@ def test_ude_estimates_a_constant_disturbance(sb):
 def test_unknown_domain_is_named():
     with pytest.raises(ValueError, match="gain_domain 'weird'"):
         domain_factor("weird", 1.0)
+
+
+@pytest.mark.parametrize("observer", ["signdo", "ude", "sta"])
+def test_nominal_planes_track_their_references(observer):
+    """No uncertainty, no current: the references are trajectories of the nominal planes,
+    so every controller drives x - x_r to zero on both planes (sigma -> 0 and the
+    sliding dynamics are stable), here within 1e-3 after 60 s at h = 1e-3."""
+    from plant_fmu.auv import auv_planes
+    from plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
+
+    heading = Signal("sine", amplitude=0.5, omega=0.1)
+    depth = Signal("steps", amplitude=-2.0, start_time=10.0, period=40.0, tau=1.5)
+    sway = SwayDynamics(*steering_matrices())
+    planes = auv_planes()
+    laws = []
+    for plane, surface in zip(planes, (paper.SURFACE_Y, paper.SURFACE_Z)):
+        a, b = plane.nominal
+        sb = np.dot(surface, b)
+        make = {"signdo": lambda: SignDo(paper.K1, "input", sb), "ude": lambda: Ude(paper.TAU, paper.K2, sb),
+                "sta": lambda: Sta(paper.K3, paper.K4, "sigma", sb)}[observer]
+        laws.append(SlidingModeController(a, b, surface, paper.K, make()))
+    h, worst = 1e-3, [0.0, 0.0]
+    for n in range(60_000):
+        t = n * h
+        references = (steering_reference(heading, sway, t), diving_reference(depth, t, 1.8288, 1))
+        for i, (plane, law, (x_r, dx_r)) in enumerate(zip(planes, laws, references)):
+            p = plane.plant
+            if n:
+                law.advance(h)
+            law.update(p.x1, p.x2, p.x3, *x_r, *dx_r)
+            if t > 55.0:
+                worst[i] = max(worst[i], abs(p.x3 - x_r[2]))
+            plane.step(law.u, 0.0, h)
+    assert worst[0] < 1e-3 and worst[1] < 1e-3, worst

@@ -11,7 +11,7 @@ from plant_fmu.auv import (auv_planes, diving_matrices, dimensional, steering_ma
                            uncertainty_factors)
 from plant_fmu.current import GaussMarkov, current_profile
 from plant_fmu.linear3 import LinearPlant3, expm, zoh_discretise
-from plant_fmu.reference import Signal, diving_reference, steering_reference
+from plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
 from plant_fmu.third_order import third_order_plant
 
 # Design notes, "Linearised planes (eqs. 2-5) at u0 = 1.8288 m/s, rho = 1000", 5 significant digits
@@ -238,5 +238,40 @@ def test_plane_references_are_kinematically_consistent():
             (q, theta, z), (dq, dtheta, dz) = diving_reference(depth, t, 1.8288, sign)
             assert dz == pytest.approx(sign * 1.8288 * theta)  # z' = depth_sign u0 theta (eq. 4)
             assert dtheta == pytest.approx(q)
-    (v, r, psi), (dv, dr, dpsi) = steering_reference(heading, 3.0)
-    assert (v, dv) == (0.0, 0.0) and dpsi == pytest.approx(r) and psi == pytest.approx(0.5 * math.sin(0.3))
+    (v, r, psi), (dv, dr, dpsi) = steering_reference(heading, SwayDynamics(*steering_matrices()), 3.0)
+    assert dpsi == pytest.approx(r) and psi == pytest.approx(0.5 * math.sin(0.3))
+
+
+@pytest.mark.parametrize("heading", [
+    Signal("sine", amplitude=0.5, omega=0.1, phase=0.3),
+    Signal("steps", amplitude=0.5, start_time=2.0, period=30.0, tau=1.5),
+    Signal("steps", amplitude=-0.3, start_time=0.0, period=0.0, tau=1 / 0.3164876),  # a + p = 0: series branch
+    Signal("constant", offset=0.2),
+])
+def test_steering_reference_is_a_trajectory_of_the_nominal_plane(heading):
+    """Some rudder angle makes x_r' = A_y x_r + b_y delta exactly: solve it from the r row,
+    the v row must then hold too, and v_r' must be the time derivative of v_r."""
+    a, b = steering_matrices()
+    sway = SwayDynamics(a, b)
+    eps = 1e-5
+    for t in np.linspace(0.0, 95.0, 39):
+        (v, r, psi), (dv, dr, dpsi) = steering_reference(heading, sway, t)
+        delta = (dr - a[1][0] * v - a[1][1] * r) / b[1]
+        assert dv == pytest.approx(a[0][0] * v + a[0][1] * r + b[0] * delta, abs=1e-12)
+        numeric = (steering_reference(heading, sway, t + eps)[0][0] - steering_reference(heading, sway, t - eps)[0][0])
+        assert numeric / (2 * eps) == pytest.approx(dv, abs=1e-7)
+    if heading.mode == "steps":  # the sway starts from rest and settles after the switch
+        assert steering_reference(heading, sway, heading.start_time - 0.5)[0][0] == 0.0
+        late = heading.start_time + 28.0 * max(heading.tau, 1 / 0.3164876)
+        assert abs(steering_reference(heading, sway, late)[0][0]) < 1e-2 * abs(heading.amplitude)
+
+
+def test_sine_sway_reference_is_the_steady_state_of_an_ode_solution():
+    from scipy.integrate import solve_ivp
+
+    a, b = steering_matrices()
+    sway, heading = SwayDynamics(a, b), Signal("sine", amplitude=0.5, omega=0.1)
+    rhs = lambda t, v: [sway.p * v[0] + sway.q1 * heading.derivatives(t)[1] + sway.q2 * heading.derivatives(t)[2]]
+    solution = solve_ivp(rhs, (0.0, 120.0), [0.0], rtol=1e-11, atol=1e-12, dense_output=True)
+    for t in (100.0, 110.0, 120.0):  # 120 s = 38 time constants: the initial condition is forgotten
+        assert solution.sol(t)[0] == pytest.approx(sway.response(heading, t)[0], abs=1e-9)
