@@ -114,7 +114,7 @@ def _run_floor(path, stop, step):
             full = (time.perf_counter() - began) / steps
             raw = _raw_calls(fmu, inputs, outputs, steps, step)
             fmu.terminate()
-            fmu.freeInstance()
+            fmu.fmi2FreeInstance(fmu.component)  # no dlclose of the pythonfmu library (see ssp.master)
             costs[component.name] = (do_step * 1e6, full * 1e6, raw * 1e6)
     return costs
 

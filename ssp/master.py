@@ -28,6 +28,10 @@ Coupling over one step [t_n, t_n+1], components in SSD Element order:
       step late (u_n+1 = f(x_n, r_n)).
 A connection end receives factor * start + offset (ssc:LinearTransformation).
 
+Each run extracts the FMUs once into a temporary folder (removed at the end)
+and terminates and frees every instance at the end, also after an error. The
+FMUs' libraries stay loaded: dlclose of a pythonfmu library corrupts the heap.
+
 Hot path: per component and step, its inputs are gathered from the result
 array into a small buffer (factor * value + offset), then one fmi2SetReal, one
 fmi2DoStep and one fmi2GetReal that writes the component's outputs directly
@@ -180,7 +184,9 @@ class _Slave:
             except Exception:
                 pass  # the run failed already; freeing matters more than a clean terminate
         try:
-            fmu.freeInstance()
+            # fmi2FreeInstance without FMU2Slave.freeInstance's dlclose: unloading a pythonfmu library
+            # while the interpreter lives on corrupts the heap (glibc aborts at exit in ~40 % of runs)
+            fmu.fmi2FreeInstance(fmu.component)
         except Exception:
             pass
 

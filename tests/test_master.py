@@ -249,10 +249,22 @@ def auv_ode(structure, t_end):
         a, b, s, p = controller_model(structure, name)
         planes.append((a_p, b_p, a, b, s, p, profile(structure, plane)))
 
+    # sway reference: the nominal steering rows with the rudder eliminated, v' = p v + q1 r + q2 r',
+    # in steady state under the sine heading, v_r = alpha sin(w t + phase) + beta cos(w t + phase)
+    assert reference["heading_mode"] == "sine"
+    a_y, b_y = planes[0][2], planes[0][3]
+    p_sway = a_y[0, 0] - b_y[0] * a_y[1, 0] / b_y[1]
+    q1, q2 = a_y[0, 1] - b_y[0] * a_y[1, 1] / b_y[1], b_y[0] / b_y[1]
+    w, amplitude, phase = reference["heading_omega"], reference["heading_amplitude"], reference["heading_phase"]
+    alpha, beta = np.linalg.solve([[p_sway, w], [-w, p_sway]], [q2 * amplitude * w * w, -q1 * amplitude * w])
+
     def references(t):
         psi = heading(t)
         z = depth(t)
-        return ((np.array([0.0, psi[1], psi[0]]), np.array([0.0, psi[2], psi[1]])),
+        angle = w * t + phase
+        v_r = alpha * math.sin(angle) + beta * math.cos(angle)
+        dv_r = w * (alpha * math.cos(angle) - beta * math.sin(angle))
+        return ((np.array([v_r, psi[1], psi[0]]), np.array([dv_r, psi[2], psi[1]])),
                 (np.array([z[2] / c, z[1] / c, z[0]]), np.array([z[3] / c, z[2] / c, z[1]])))
 
     def rhs(t, state):
@@ -269,10 +281,10 @@ def auv_ode(structure, t_end):
 
 
 # tolerance on the max state error at h = 5e-4: the sampled loop (u and d held, UDE integral by
-# explicit Euler) is first order; measured 0.016 (benchmark, |x3| up to 4.5) and 9.6e-5 (AUV)
+# explicit Euler) is first order; measured 0.016 (benchmark, |x3| up to 4.5) and 3.1e-5 (AUV)
 @pytest.mark.parametrize("name, horizon, ode, tolerance", [
     ("benchmark-fast-ude", 2.0, benchmark_ode, 0.025),
-    ("auv-slow-ude", 4.0, auv_ode, 1.5e-4),
+    ("auv-slow-ude", 4.0, auv_ode, 5e-5),
 ])
 def test_ude_systems_converge_to_the_continuous_loop_first_order(fmu_dir, name, horizon, ode, tolerance):
     structure = read_ssp(fmu_dir / f"{name}.ssp")
