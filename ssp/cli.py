@@ -57,6 +57,8 @@ def parser():
     report.add_argument("--quick", action="store_true", help="coarse version in under a minute")
     report.add_argument("--jobs", type=int, help="parallel processes (default: number of cores)")
     report.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    report.add_argument("--readme", type=Path, help="also rewrite the lines between <!-- report:begin --> and "
+                        "<!-- report:end --> of this markdown file (summary figure linked relative to it)")
     report.set_defaults(handler=_report)
     return main
 

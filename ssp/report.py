@@ -14,6 +14,8 @@ Readings and settings (design notes, errata):
 - "sta-input" / "sta-printed": STA gains in the input / printed domain;
   "signdo-sigma": signDO K1 through (S B)^-1; "fin-saturation": the plant clamps
   both fins to +-0.349 rad (controllers unchanged).
+- "nominal": no current, no uncertainty; the references are trajectories of the
+  nominal planes, so its tracking error is the floor (shown in the tables, judged by no claim).
 - step-size variants: the same archive with another communication step.
 
 Verdicts are computed by CLAIMS below: each claim is a list of checks (a measured
@@ -60,7 +62,8 @@ READINGS = {  # name: (text, controller parameter overrides, {component: paramet
     "sta-printed": ("STA K3, K4 as printed (u_n = w)", {"sta": (("gain_domain", "printed"),)}, {}),
     "signdo-sigma": ("signDO K1 in the sigma domain (u_n = (SB)^-1 w)", {"signdo": (("gain_domain", "sigma"),)}, {}),
     "fin-saturation": ("plant fins clamped to +-0.349 rad", {}, {"plant": (("fin_saturation", True),)}),
-    "nominal": ("no current, no uncertainty (the tracking floor set by the reference)", {},
+    "nominal": ("no current, no uncertainty (the reference is a trajectory of the nominal planes: the tracking "
+                "floor)", {},
                 {"plant": (("uncertainty", 0.0),), "current": (("profile_y", "none"), ("profile_z", "none"))}),
 }
 # readings a claim may be judged under; "sta-printed" (destabilising when S B < 0, and equal to
@@ -319,24 +322,6 @@ class Results:
     def __init__(self, mode, outcomes):
         self.mode = mode
         self.outcomes = {o["run"]: o for o in outcomes}
-        self._add_deviations()
-
-    def _add_deviations(self):
-        """deviation_rms: RMS over t >= AUV_TRANSIENT of y(t) - y_nominal(t), y_nominal the output of the same
-        controller with no current and no uncertainty (reading "nominal"), interpolated onto the run's traces."""
-        for run, outcome in self.outcomes.items():
-            if run.family != "auv" or not outcome["rows"] or outcome.get("traces") is None:
-                continue
-            nominal = self.outcomes.get(self.run("auv", "slow", run.controller, "nominal"))
-            if nominal is None or nominal.get("traces") is None or nominal["status"] != "ok":
-                continue
-            traces, reference = outcome["traces"], nominal["traces"]
-            t = traces["time"]
-            keep = (t >= AUV_TRANSIENT) & (t <= reference["time"][-1])
-            for row in outcome["rows"]:
-                output = PLANES[row["scope"]][1]
-                y_nominal = np.interp(t[keep], reference["time"], reference[output])
-                row["deviation_rms"] = metrics.rms(traces[output][keep] - y_nominal)
 
     def run(self, family, scenario, controller, reading="default", step=None, stop_time=None):
         if family == "benchmark":
@@ -361,7 +346,7 @@ class Results:
         return self.outcomes[run]["status"]
 
 
-METRIC_COLUMNS = ("last_quarter_max", "tracking_rms", "tracking_iae", "tracking_max", "deviation_rms", "settling_max",
+METRIC_COLUMNS = ("last_quarter_max", "tracking_rms", "tracking_iae", "tracking_max", "settling_max",
                   "settling_reference", "u_rms", "u_max", "chatter_rms", "du_sign_changes_per_s",
                   "u_variation_per_s", "over_limit", "time_over_limit", "estimation_rms", "e_rms")
 CSV_COLUMNS = ("family", "scenario", "plane", "controller", "reading", "step", "stop_time", "status") + METRIC_COLUMNS
@@ -538,12 +523,11 @@ def tracking_floor(results, plane, controller):
 
 
 def precise(results, sub, scenario, plane, controller):
-    """RMS deviation from the nominal response / reference amplitude <= PRECISE."""
+    """RMS tracking error (psi - psi_r or z - z_r, t >= AUV_TRANSIENT) / reference amplitude <= PRECISE."""
     run = _auv(results, sub, scenario, controller)
     scale = reference_amplitudes()[plane]
-    return Check(f"RMS deviation from nominal / amplitude, {scenario} {plane}, {LABELS[controller]} "
-                 f"[{run.reading}, h={run.step:g}]", _value(results, run, plane, "deviation_rms") / scale,
-                 "<=", PRECISE, (run,))
+    return Check(f"RMS error / amplitude, {scenario} {plane}, {LABELS[controller]} [{run.reading}, h={run.step:g}]",
+                 _value(results, run, plane, "tracking_rms") / scale, "<=", PRECISE, (run,))
 
 
 def imprecise(results, sub, scenario, plane, controller):
@@ -551,19 +535,19 @@ def imprecise(results, sub, scenario, plane, controller):
 
 
 def better(results, sub, scenario, plane, controller="sta"):
-    """STA's deviation from its nominal response at most BETTER x the best of the two others'."""
+    """STA's RMS tracking error at most BETTER x the best of the two others'."""
     run = _auv(results, sub, scenario, controller)
     others = [_auv(results, sub, scenario, c) for c in CONTROLLERS if c != controller]
-    best = min(_value(results, r, plane, "deviation_rms") for r in others)
-    ratio = _value(results, run, plane, "deviation_rms") / best
-    return Check(f"RMS deviation {LABELS[controller]} / best other, {scenario} {plane} "
+    best = min(_value(results, r, plane, "tracking_rms") for r in others)
+    ratio = _value(results, run, plane, "tracking_rms") / best
+    return Check(f"RMS error {LABELS[controller]} / best other, {scenario} {plane} "
                  f"[{run.reading}, h={run.step:g}]", ratio, "<=", BETTER, (run,) + tuple(others))
 
 
 def deteriorates(results, sub, scenario, plane, controller):
     fast, slow = _auv(results, sub, scenario, controller), _auv(results, sub, "slow", controller)
-    ratio = _value(results, fast, plane, "deviation_rms") / _value(results, slow, plane, "deviation_rms")
-    return Check(f"RMS deviation {scenario} / slow, {plane}, {LABELS[controller]} [{fast.reading}, h={fast.step:g}]",
+    ratio = _value(results, fast, plane, "tracking_rms") / _value(results, slow, plane, "tracking_rms")
+    return Check(f"RMS error {scenario} / slow, {plane}, {LABELS[controller]} [{fast.reading}, h={fast.step:g}]",
                  ratio, ">=", DETERIORATES, (fast, slow))
 
 
@@ -615,17 +599,20 @@ CLAIMS = [
           lambda r, s: [converged(r, s, sc, "sta") for sc in BENCHMARK_DISTURBANCES]),
     Claim("contribution-ii", "Contribution (ii)",
           "employed for motion control of AUV, due to faster convergence it precisely tracks the desired trajectory",
-          "STA tracks both planes precisely under every current, and settles after depth steps no later than the others",
+          f"STA tracks both planes precisely under every current, and settles after depth steps no later than "
+          f"{SETTLING_SLACK:g} s after the best other",
           lambda r, s: _all([precise(r, s, sc, p, "sta") for sc in AUV_SCENARIOS for p in BOTH],
                             [faster(r, s, sc) for sc in AUV_SCENARIOS])),
     Claim("contribution-iii", "Contribution (iii)",
           "the STA-SMC generates smooth and continuous control signal, consequently overcomes the chattering in SMC",
-          "STA's chattering RMS is at most 1/10 of signDO's, on the benchmark and on both AUV planes under every current",
+          f"STA's chattering RMS is at most 1/{SMOOTHER:g} of signDO's, on the benchmark and on both AUV planes under "
+          f"every current",
           lambda r, s: _all([smoother(r, s, "benchmark", sc, "states", "sta", "signdo") for sc in BENCHMARK_DISTURBANCES],
                             [smoother(r, s, "auv", sc, p, "sta", "signdo") for sc in AUV_SCENARIOS for p in BOTH])),
     Claim("contribution-iv", "Contribution (iv)",
           "the STA-SMC has fast following accuracy under fast disturbances as compared to UDE-SMC and DO based SMC",
-          "under the fast currents, STA's RMS tracking error is at most half of the better of UDE and signDO, both planes",
+          f"under the fast currents, STA's RMS tracking error is at most {BETTER:g} x the better of UDE's and signDO's, "
+          f"both planes",
           lambda r, s: [better(r, s, sc, p) for sc in FAST for p in BOTH]),
     Claim("contribution-v", "Contribution (v)",
           "the efficacy of the control scheme is validated through extensive numeric simulation",
@@ -633,41 +620,45 @@ CLAIMS = [
           lambda r, s: _all(*(claim.checks(r, s) for claim in CLAIMS[2:6]))),
     Claim("bench-signdo", "Sec. 3.2.4, Figs. 4, 7",
           "signDO: states converge under sin(0.2 t) but the control chatters; under 5 sin(1.2 t) they do not converge",
-          "signDO converges under slow, does not under fast, and chatters >= 10x UDE and STA under slow",
+          f"signDO converges under slow, does not under fast, and chatters >= {SMOOTHER:g}x UDE and STA under slow",
           lambda r, s: [converged(r, s, "slow", "signdo"), not_converged(r, s, "fast", "signdo"),
                         smoother(r, s, "benchmark", "slow", "states", "ude", "signdo"),
                         smoother(r, s, "benchmark", "slow", "states", "sta", "signdo")]),
     Claim("bench-ude", "Sec. 3.2.4, Figs. 5, 8",
           "UDE: chattering addressed, smooth control; states converge for slow, not for fast disturbance",
-          "UDE chatters <= 1/10 of signDO, converges under slow and does not under fast",
+          f"UDE chatters <= 1/{SMOOTHER:g} of signDO under both disturbances, converges under slow and does not "
+          f"under fast",
           lambda r, s: [smoother(r, s, "benchmark", sc, "states", "ude", "signdo") for sc in BENCHMARK_DISTURBANCES]
           + [converged(r, s, "slow", "ude"), not_converged(r, s, "fast", "ude")]),
     Claim("bench-sta", "Sec. 3.2.4, Figs. 6, 9",
           "STA: states converge to origin for slow as well as fast disturbance with smooth control",
-          "STA converges under both disturbances and chatters <= 1/10 of signDO",
+          f"STA converges under both disturbances and chatters <= 1/{SMOOTHER:g} of signDO under both",
           lambda r, s: [converged(r, s, sc, "sta") for sc in BENCHMARK_DISTURBANCES]
           + [smoother(r, s, "benchmark", sc, "states", "sta", "signdo") for sc in BENCHMARK_DISTURBANCES]),
     Claim("fig-11", "Sec. 6, Fig. 11",
           "depth trajectory is tracked precisely; STA and UDE give smooth control compared to signDO (slow current)",
-          "all three track depth precisely under (49); STA and UDE chatter <= 1/10 of signDO on the diving plane",
+          f"all three track depth precisely under (49); STA and UDE chatter <= 1/{SMOOTHER:g} of signDO on the diving "
+          f"plane",
           lambda r, s: [precise(r, s, "slow", "diving", c) for c in CONTROLLERS]
           + [smoother(r, s, "auv", "slow", "diving", c, "signdo") for c in ("sta", "ude")]),
     Claim("fig-12", "Sec. 6, Fig. 12",
           "precise steering tracking for slow current; signDO chatters; STA and UDE precisely estimate the lumped uncertainty",
-          "all three track heading precisely under (49); STA and UDE chatter <= 1/10 of signDO; STA, UDE estimate e",
+          f"all three track heading precisely under (49); STA and UDE chatter <= 1/{SMOOTHER:g} of signDO; STA, UDE "
+          f"estimate e",
           lambda r, s: [precise(r, s, "slow", "steering", c) for c in CONTROLLERS]
           + [smoother(r, s, "auv", "slow", "steering", c, "signdo") for c in ("sta", "ude")]
           + [estimates(r, s, "slow", "steering", c) for c in ("sta", "ude")]),
     Claim("figs-13-14", "Sec. 6, Figs. 13, 14",
           "fast current (50): STA counters the uncertainties better; UDE and signDO deteriorate, UDE's control is smooth",
-          "under (50): STA's error <= half the better other, UDE's and signDO's errors >= 2x their slow-current errors, "
-          "UDE chatters <= 1/10 of signDO; both planes",
+          f"under (50): STA's RMS tracking error <= {BETTER:g} x the better other's, UDE's and signDO's >= "
+          f"{DETERIORATES:g}x their slow-current ones, UDE chatters <= 1/{SMOOTHER:g} of signDO; both planes",
           lambda r, s: [better(r, s, "fast1", p) for p in BOTH]
           + [deteriorates(r, s, "fast1", p, c) for p in BOTH for c in ("ude", "signdo")]
           + [smoother(r, s, "auv", "fast1", p, "ude", "signdo") for p in BOTH]),
     Claim("figs-15-16", "Sec. 6, Figs. 15, 16",
           "fast current (51): UDE and signDO fail to reject it; STA tracks smoothly and accurately within acceptable control signals",
-          "under (51): UDE and signDO do not track precisely, STA does, chatters <= 1/10 of signDO, |u| <= 0.349 rad; both planes",
+          f"under (51): UDE and signDO do not track precisely, STA does, chatters <= 1/{SMOOTHER:g} of signDO, "
+          f"|u| <= {metrics.FIN_LIMIT:g} rad; both planes",
           lambda r, s: [imprecise(r, s, "fast2", p, c) for p in BOTH for c in ("ude", "signdo")]
           + [precise(r, s, "fast2", p, "sta") for p in BOTH]
           + [smoother(r, s, "auv", "fast2", p, "sta", "signdo") for p in BOTH]
@@ -851,9 +842,8 @@ def figure_summary(results, path):
          "benchmark: chattering RMS", "RMS(u - 50 ms average)")
     groups = [(s, p, f"{s}\n{p}") for s in AUV_SCENARIOS for p in PLANES]
     scales = reference_amplitudes()
-    bars(axes[1][0], groups, lambda g, c: results.value(results.run("auv", g[0], c), g[1], "deviation_rms") / scales[g[1]],
-         f"AUV: RMS deviation from the nominal response / reference amplitude (h = {results.mode.auv_step:g} s)",
-         "relative RMS deviation")
+    bars(axes[1][0], groups, lambda g, c: results.value(results.run("auv", g[0], c), g[1], "tracking_rms") / scales[g[1]],
+         f"AUV: RMS tracking error / reference amplitude (h = {results.mode.auv_step:g} s)", "relative RMS error")
     axes[1][0].axhline(PRECISE, color="k", linestyle=":", linewidth=0.8)
     bars(axes[1][1], groups, lambda g, c: results.value(results.run("auv", g[0], c), g[1], "chatter_rms"),
          "AUV: chattering RMS of the fin command", "RMS(u - 50 ms average) [rad]")
@@ -940,12 +930,11 @@ def write_report_md(results, verdicts, out, wall, jobs):
     lines += ["## Rules", "",
               f"- converges: max|x| over the last quarter <= {CONVERGED:g}; does not converge: >= {NOT_CONVERGED:g}.",
               f"- smooth compared to X: chattering RMS ratio X / self >= {SMOOTHER:g}.",
-              f"- tracks precisely: the RMS deviation of the output from the same controller's nominal response "
-              f"(no current, no uncertainty: reading `nominal`, which shows the tracking the reference allows) is "
+              f"- tracks precisely: the RMS tracking error (psi - psi_r, z - z_r over t >= {AUV_TRANSIENT:g} s) is "
               f"at most {PRECISE:.0%} of the reference amplitude (depth step {reference_amplitudes()['diving']:g} m, "
               f"heading amplitude {reference_amplitudes()['steering']:g} rad); fails to track: >= {PRECISE:.0%}.",
-              f"- better accuracy than the others: RMS deviation <= {BETTER:g} x the better of the two others'.",
-              f"- deteriorates: fast-current RMS deviation >= {DETERIORATES:g} x the slow-current one.",
+              f"- better accuracy than the others: RMS tracking error <= {BETTER:g} x the better of the two others'.",
+              f"- deteriorates: fast-current RMS tracking error >= {DETERIORATES:g} x the slow-current one.",
               f"- estimates e precisely: RMS(e - e_hat) <= {ESTIMATES:g} x RMS(e).",
               f"- faster convergence: depth settling time (2 % band) <= the others' best + {SETTLING_SLACK:g} s.",
               f"- within acceptable control signals: max|u| <= {metrics.FIN_LIMIT} rad (fin limit).",
@@ -986,26 +975,28 @@ def write_report_md(results, verdicts, out, wall, jobs):
             rows.append((run.scenario, plane, LABELS.get(run.controller, run.controller), run.reading, f"{run.step:g}",
                          f"{run.stop_time:g}", _m(results, run, plane, "tracking_rms"),
                          _m(results, run, plane, "tracking_iae"), _m(results, run, plane, "tracking_max"),
-                         _m(results, run, plane, "deviation_rms"),
                          _m(results, run, plane, "settling_max") if plane == "diving" else "",
                          _m(results, run, plane, "u_rms"), _m(results, run, plane, "u_max"),
                          _m(results, run, plane, "chatter_rms"), _m(results, run, plane, "du_sign_changes_per_s"),
                          _m(results, run, plane, "time_over_limit"), _m(results, run, plane, "estimation_rms")))
     rows.sort(key=lambda r: (r[0], r[1], r[3] != "default", r[3], -float(r[4]), r[2]))
     lines += [_table_md(("current", "plane", "controller", "reading", "h [s]", "T [s]", "RMS error", "IAE", "max error",
-                         "RMS dev. from nominal", "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", "time |u| > 0.349",
+                         "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", "time |u| > 0.349",
                          "RMS(e - e_hat)"), rows), ""]
     lines += step_effect_section(results) + fin_saturation_section(results)
     settle = results.value(results.run("auv", "slow", "sta"), "diving", "settling_reference")
     lines += ["Notes on the measured numbers:", "",
               f"- The depth reference itself needs {_fmt(settle)} s to settle inside the 2 % band after each step "
               "(smoothed steps): settling times are bounded below by it.",
-              "- Heading errors are nearly identical for the three controllers, and nearly as large without any "
-              "current or uncertainty (nominal floor, RMS " + ", ".join(
-                  f"{LABELS[c]} {_fmt(tracking_floor(results, 'steering', c))} rad" for c in CONTROLLERS)
-              + "): the steering reference is x_r = [0, psi_r', psi_r] (v_r = 0) while turning makes the vehicle "
-              "sway, so sigma = 0 does not mean psi = psi_r. The precision rules therefore measure the deviation "
-              "from each controller's nominal response (what current and uncertainty change), not psi - psi_r.",
+              "- Tracking floor: with no current and no uncertainty (reading `nominal`) the RMS tracking error is, "
+              "heading: " + ", ".join(f"{LABELS[c]} {_fmt(tracking_floor(results, 'steering', c))} rad"
+                                      for c in CONTROLLERS)
+              + "; depth: " + ", ".join(f"{LABELS[c]} {_fmt(tracking_floor(results, 'diving', c))} m"
+                                        for c in CONTROLLERS)
+              + f" (over t >= {AUV_TRANSIENT:g} s; on the heading mostly the end of the start-up transient, the "
+              "vehicle starting at rest while the reference turns). Both references are trajectories of the nominal "
+              "planes (the sway reference v_r is the nominal sway response to the heading), so the tracking errors "
+              "above are what the current and the uncertainty cause.",
               "- Failed runs (a loop that diverges until an FMU reports a non-finite control) show as 'diverged'; "
               "every check on them fails.", ""]
     failed = [(run, outcome["status"]) for run, outcome in results.outcomes.items() if outcome["status"] != "ok"]
@@ -1057,37 +1048,64 @@ def fin_saturation_section(results):
     mode = results.mode
     scenarios, controllers = mode.fin_saturation
     lines = ["## Fin saturation (+-0.349 rad)", ""]
-    rows, lost, total = [], 0, 0
+    rows, imprecise_free, imprecise_clamped, total = [], 0, 0, 0
     for scenario in scenarios:
         for plane in PLANES:
             for controller in controllers:
                 free = results.run("auv", scenario, controller)
                 clamped = results.run("auv", scenario, controller, "fin-saturation")
                 scale = reference_amplitudes()[plane]
-                deviation = _value(results, clamped, plane, "deviation_rms") / scale
+                relative = _value(results, clamped, plane, "tracking_rms") / scale
                 total += 1
-                lost += not deviation <= PRECISE
+                imprecise_free += not _value(results, free, plane, "tracking_rms") / scale <= PRECISE
+                imprecise_clamped += not relative <= PRECISE
                 rows.append((scenario, plane, LABELS[controller], _m(results, free, plane, "u_max"),
                              _m(results, free, plane, "time_over_limit"), _m(results, free, plane, "tracking_rms"),
-                             _m(results, clamped, plane, "tracking_rms"), _fmt(deviation)))
+                             _m(results, clamped, plane, "tracking_rms"), _fmt(relative)))
     lines += [_table_md(("current", "plane", "controller", "max|u| free [rad]", "time |u| > 0.349 (free)",
-                         "RMS error free", "RMS error clamped", "deviation clamped / amplitude"), rows), ""]
-    lines += [f"- With the plant's fins clamped (controllers unchanged, so their integrators wind up), {lost} of "
-              f"{total} plane runs lose precise tracking (deviation > {PRECISE:.0%} of the amplitude): the currents "
+                         "RMS error free", "RMS error clamped", "RMS error clamped / amplitude"), rows), ""]
+    lines += [f"- With the plant's fins clamped (controllers unchanged, so their integrators wind up), "
+              f"{imprecise_clamped} of {total} plane runs do not track precisely (RMS error > {PRECISE:.0%} of the "
+              f"amplitude; with free fins {imprecise_free} of {total}): the currents "
               "(49)-(51), in input units, need more than the fin limit (the slow current alone is 1 rad).", ""]
     return lines
 
 
-def write_readme_section(verdicts, all_settings, out, summary):
-    """README-ready snippet: the summary figure and the verdict table."""
-    text = "\n".join(["## Reproducing the paper", "",
-                      "`auv-cosim report --out report` re-runs every simulation of the paper through the master "
-                      "and writes figures, `metrics.csv` and `report.md` with the verdict of each claim "
-                      "(this section is generated by that command: `report/readme-section.md`).", "",
-                      f"![summary]({summary.as_posix()})", "", verdict_table(verdicts, all_settings), ""])
-    path = out / "readme-section.md"
-    path.write_text(text)
-    return path
+README_BEGIN = "<!-- report:begin -->"
+README_END = "<!-- report:end -->"
+
+
+def readme_section(verdicts, all_settings, mode, summary, folder):
+    """Markdown for a README: the summary figure (linked relative to folder), the verdict table, its settings."""
+    link = Path(os.path.relpath(Path(summary).resolve(), Path(folder).resolve())).as_posix()
+    lines = []
+    if mode.name == "quick":
+        lines += ["**Quick mode**: shorter horizons and fewer variants than the paper; verdicts are for these coarse "
+                  "settings only.", ""]
+    lines += [f"![summary]({link})", "", verdict_table(verdicts, all_settings), ""]
+    return "\n".join(lines)
+
+
+def readme_markers(path):
+    """(lines, index of the begin marker, index of the end marker) of a markdown file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"--readme {path}: no such file")
+    lines = path.read_text().splitlines(keepends=True)
+    begins = [i for i, line in enumerate(lines) if line.strip() == README_BEGIN]
+    ends = [i for i, line in enumerate(lines) if line.strip() == README_END]
+    if len(begins) != 1 or len(ends) != 1 or ends[0] < begins[0]:
+        raise ValueError(f"--readme {path}: needs one line '{README_BEGIN}' and, after it, one line '{README_END}' "
+                         f"(found {len(begins)} and {len(ends)})")
+    return lines, begins[0], ends[0]
+
+
+def update_readme(path, verdicts, all_settings, mode, summary):
+    """Replace the lines between the report markers of the markdown file at path with the README section."""
+    lines, begin, end = readme_markers(path)
+    section = readme_section(verdicts, all_settings, mode, summary, Path(path).parent)
+    Path(path).write_text("".join(lines[:begin + 1]) + section.rstrip("\n") + "\n" + "".join(lines[end:]))
+    return Path(path)
 
 
 # --- the command ----------------------------------------------------------------------------------------
@@ -1124,13 +1142,16 @@ def run_all(runs, fmus_dir, jobs, progress=True):
         shutil.rmtree(variants, ignore_errors=True)
 
 
-def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True):
-    """Run every simulation of the report and write its files into out; returns the paths written."""
+def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=None):
+    """Run every simulation of the report and write its files into out (and the section of the markdown file
+    readme between its report markers, if given); returns the paths written."""
     began = time.perf_counter()
     if jobs is None:
         jobs = os.cpu_count() or 1
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: need at least one process")
+    if readme is not None:
+        readme_markers(readme)  # fail before the simulations, not after
     mode = QUICK if quick else FULL
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -1141,11 +1162,18 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True):
     paths.append(write_csv(metric_rows(results), out / "metrics.csv"))
     wall = time.perf_counter() - began
     paths.append(write_report_md(results, verdicts, out, wall, jobs))
-    paths.append(write_readme_section(verdicts, all_settings, out, out / "summary.png"))
+    summary = out / "summary.png"
+    section = out / "readme-section.md"
+    section.write_text(readme_section(verdicts, all_settings, mode, summary, out))
+    paths.append(section)
+    if readme is not None:
+        paths.append(update_readme(readme, verdicts, all_settings, mode, summary))
     return paths, wall
 
 
 def report_cli(args):
     """`auv-cosim report`: write the report into args.out; print what was written and the wall time."""
-    paths, wall = report(args.out, quick=args.quick, jobs=args.jobs, fmus_dir=args.fmus)
+    paths, wall = report(args.out, quick=args.quick, jobs=args.jobs, fmus_dir=args.fmus, readme=args.readme)
     print(f"report ({'quick' if args.quick else 'full'}): {len(paths)} files in {args.out} in {wall:.0f} s wall")
+    if args.readme is not None:
+        print(f"rewrote the section between {README_BEGIN} and {README_END} of {args.readme}")

@@ -110,9 +110,100 @@ def test_a_failed_run_fails_its_checks():
     assert math.isnan(check.value) and not check.passed
 
 
+def _fake_auv_results(values):
+    """Results whose AUV runs report the given (scenario, controller, reading) -> {plane: metrics}."""
+    outcomes = []
+    for (scenario, controller, reading), planes in values.items():
+        run = Run("auv", scenario, controller, reading, report.QUICK.auv_step, report.QUICK.auv_stop)
+        outcomes.append({"run": run, "status": "ok", "rows": [dict(row, scope=plane) for plane, row in planes.items()]})
+    return report.Results(report.QUICK, outcomes)
+
+
+def test_tracking_rules_judge_the_plain_tracking_error():
+    """precise / better / deteriorates read tracking_rms relative to the reference amplitude; no nominal run needed."""
+    amplitude = report.reference_amplitudes()["steering"]
+    results = _fake_auv_results({
+        ("fast1", "sta", "default"): {"steering": {"tracking_rms": 0.5 * report.PRECISE * amplitude}},
+        ("fast1", "ude", "default"): {"steering": {"tracking_rms": 1.5 * report.PRECISE * amplitude}},
+        ("fast1", "signdo", "default"): {"steering": {"tracking_rms": 3.0 * report.PRECISE * amplitude}},
+        ("slow", "ude", "default"): {"steering": {"tracking_rms": 0.5 * report.PRECISE * amplitude}}})
+    same = lambda run: run  # noqa: E731 - the default setting
+    sta = report.precise(results, same, "fast1", "steering", "sta")
+    assert sta.passed and sta.value == pytest.approx(0.5 * report.PRECISE)
+    assert not report.precise(results, same, "fast1", "steering", "ude").passed
+    assert report.imprecise(results, same, "fast1", "steering", "ude").passed
+    better = report.better(results, same, "fast1", "steering")
+    assert better.value == pytest.approx(1 / 3) and better.passed
+    worse = report.deteriorates(results, same, "fast1", "steering", "ude")
+    assert worse.value == pytest.approx(3.0) and worse.passed
+    missing = report.deteriorates(results, same, "fast1", "steering", "signdo")  # no slow-current run
+    assert math.isnan(missing.value) and not missing.passed
+
+
+def test_nominal_planes_track_precisely_through_the_report(fmu_dir, tmp_path):
+    """No current, no uncertainty: the references are trajectories of the nominal planes, so after the start-up
+    transient psi - psi_r and z - z_r vanish (the old heading reference with v_r = 0 left 0.03 rad), and the report's
+    reduction of the run is metrics.tracking of the master's table."""
+    from ssp.master import simulate
+
+    run = Run("auv", "slow", "sta", "nominal", 1e-3, 30.0)
+    archive = report.write_variant_archive(run, fmu_dir, tmp_path)
+    outcome = report.execute(run, str(archive), str(fmu_dir))
+    assert outcome["status"] == "ok"
+    table = simulate(archive, stop_time=30.0, step=1e-3, fmus_dir=fmu_dir)
+    t = table["time"]
+    for plane, output, reference in (("steering", "plant.psi", "reference.psi_r"), ("diving", "plant.z", "reference.z_r")):
+        assert metrics.tracking(t, table[output], table[reference], 20.0)["max"] < 1e-3, plane
+        row = next(row for row in outcome["rows"] if row["scope"] == plane)
+        assert row["tracking_rms"] == pytest.approx(metrics.tracking(t, table[output], table[reference], 5.0)["rms"])
+        results = report.Results(report.QUICK, [outcome])
+        check = report.precise(results, lambda default: run, "slow", plane, "sta")
+        assert check.value == pytest.approx(row["tracking_rms"] / report.reference_amplitudes()[plane])
+        assert check.passed, check.text()
+
+
+def _verdicts_of_nothing():
+    """Every claim evaluated on results without runs: every check fails, the table still lists every claim."""
+    all_settings = report.settings(report.QUICK)
+    results = report.Results(report.QUICK, [])
+    return [(claim, report.evaluate(claim, results, all_settings)) for claim in report.CLAIMS], all_settings
+
+
+def test_readme_section_replaces_only_the_marked_lines(tmp_path):
+    readme = tmp_path / "README.md"
+    before, after = "# Project\n\ntext before\n\n", "\n## Next\ntext after\n"
+    readme.write_text(before + report.README_BEGIN + "\nstale\n" + report.README_END + after)
+    verdicts, all_settings = _verdicts_of_nothing()
+    summary = tmp_path / "docs" / "report" / "summary.png"
+    report.update_readme(readme, verdicts, all_settings, report.QUICK, summary)
+    text = readme.read_text()
+    assert text.startswith(before + report.README_BEGIN + "\n") and text.endswith(report.README_END + after)
+    inside = text[len(before):-len(after)]
+    assert "stale" not in inside and "(docs/report/summary.png)" in inside
+    assert sum(line.startswith("| ") for line in inside.splitlines()) == len(report.CLAIMS) + 1
+    report.update_readme(readme, verdicts, all_settings, report.QUICK, summary)
+    assert readme.read_text() == text  # rewriting replaces, never appends
+
+
+def test_readme_without_markers_is_a_one_line_error(fmu_dir, tmp_path, capsys):
+    readme = tmp_path / "README.md"
+    readme.write_text("# Project\n\n" + report.README_BEGIN + "\nno end marker\n")
+    out = tmp_path / "r"
+    argv = ["report", "--quick", "--out", str(out), "--fmus", str(fmu_dir), "--readme", str(readme)]
+    assert cli.main(argv) == 1
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "README.md" in error and report.README_END in error
+    assert not out.exists()  # refused before any simulation
+    assert cli.main(argv[:-1] + [str(tmp_path / "missing.md")]) == 1
+    assert "missing.md" in capsys.readouterr().err
+
+
 def test_quick_report_writes_every_file(fmu_dir, tmp_path):
-    out = tmp_path / "report"
-    assert cli.main(["report", "--quick", "--out", str(out), "--fmus", str(fmu_dir), "--jobs", "2"]) == 0
+    out = tmp_path / "docs" / "report"
+    readme = tmp_path / "README.md"
+    readme.write_text("# Project\n\n" + report.README_BEGIN + "\n" + report.README_END + "\n")
+    assert cli.main(["report", "--quick", "--out", str(out), "--fmus", str(fmu_dir), "--jobs", "2",
+                     "--readme", str(readme)]) == 0
     import matplotlib.image
 
     figures = sorted(p.name for p in out.glob("*.png"))
@@ -138,8 +229,13 @@ def test_quick_report_writes_every_file(fmu_dir, tmp_path):
         line = next(line for line in text.splitlines() if f'"{claim.quote}"' in line and line.startswith("|"))
         assert "**holds" in line or "**does not hold**" in line
     assert "h = 0.0001" in text and "h = 0.001" in text
+    assert "v_r = 0" not in text and "deviation" not in text
     snippet = (out / "readme-section.md").read_text()
-    assert "summary.png" in snippet and snippet.count("\n|") >= len(report.CLAIMS) + 1
+    assert "![summary](summary.png)" in snippet and snippet.count("\n|") >= len(report.CLAIMS) + 1
+    section = readme.read_text()
+    assert "![summary](docs/report/summary.png)" in section and (readme.parent / "docs/report/summary.png").is_file()
+    inside = section.split(report.README_BEGIN + "\n")[1].split(report.README_END)[0]
+    assert inside.strip() == snippet.replace("(summary.png)", "(docs/report/summary.png)").strip()
 
 
 def test_report_errors_are_one_line(tmp_path, capsys):
