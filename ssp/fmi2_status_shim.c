@@ -10,6 +10,11 @@
  * importer sees a bad parameter or input as fmi2Error with the logged reason.
  * Messages of status fmi2OK reach the importer's logger only while logging is
  * on; warnings and errors always do.
+ *
+ * Neither library is ever unloaded (this one is linked with -z nodelete, the
+ * other opened with RTLD_NODELETE): unloading a pythonfmu library while the
+ * interpreter lives on corrupts the heap (glibc aborts at process exit), and
+ * importers such as fmpy dlclose an FMU's binary when it is freed.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -82,7 +87,7 @@ static void load_inner(void)
     char *slash = strrchr(path, '/');
     size_t dir_length = slash ? (size_t)(slash - path + 1) : 0;
     snprintf(path + dir_length, sizeof path - dir_length, "libpythonfmu-export.so");
-    inner.library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    inner.library = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
     if (inner.library == NULL) {
         snprintf(load_error, sizeof load_error, "status shim: cannot load %s: %s", path, dlerror());
         return;

@@ -88,7 +88,7 @@ def compile_shim(directory):
         raise BuildError("no C compiler (gcc or cc) found: needed to build the FMUs' status shim")
     output = Path(directory) / "fmi2_status_shim.so"
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = [compiler, "-shared", "-fPIC", "-O2", "-I", str(headers), "-o", str(output),
+    command = [compiler, "-shared", "-fPIC", "-O2", "-Wl,-z,nodelete", "-I", str(headers), "-o", str(output),
                str(ROOT / "ssp" / "fmi2_status_shim.c"), "-ldl", "-lpthread"]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:

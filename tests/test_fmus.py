@@ -1,6 +1,7 @@
 """Each FMU built, validated and stepped through fmpy, against the model code and closed forms."""
 import math
 import zipfile
+from pathlib import Path
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -329,3 +330,13 @@ def test_outputs_in_initialisation_mode_follow_parameters_and_inputs(fmu_dir):
     for instance in (reference, plant, controller):
         instance.slave.exitInitializationMode()
         instance.close()
+
+
+def test_freed_fmu_libraries_stay_loaded(fmu_dir):
+    """fmpy's freeInstance dlcloses the FMU's binary; unloading pythonfmu's library corrupts
+    the heap (an abort at exit in about one run of six), so the shim must stay mapped."""
+    instance = FmuInstance(fmu_dir / "SignDoSmc.fmu").initialize()
+    binaries = Path(instance.slave.unzipDirectory) / "binaries" / "linux64"
+    instance.close()
+    maps = Path("/proc/self/maps").read_text()
+    assert str(binaries / "SignDoSmc.so") in maps and str(binaries / "libpythonfmu-export.so") in maps
