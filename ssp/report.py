@@ -397,7 +397,15 @@ class Check:
         return self.value <= self.bound if self.relation == "<=" else self.value >= self.bound
 
     def text(self):
-        return f"{self.label} = {_fmt(self.value)} {self.relation} {_fmt(self.bound)}"
+        return f"{self.label} = {_fmt(self.value)} (rule: {self.relation} {_fmt(self.bound)})"
+
+
+def _save(plt, figure, path):
+    """Lay out, write as PNG and close a figure; returns its path."""
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
 
 
 def _fmt(value):
@@ -706,10 +714,7 @@ def figure_benchmark(results, scenario, path):
     h = results.mode.benchmark_step
     figure.suptitle(f"Benchmark (32), d = {BENCHMARK_DISTURBANCES[scenario]}: paper Figs. "
                     f"{'4-6' if scenario == 'slow' else '7-9'}, h = {h:g} s, default readings")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def figure_benchmark_domains(results, path):
@@ -733,10 +738,7 @@ def figure_benchmark_domains(results, path):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small")
     figure.suptitle("Benchmark, d = 5 sin(1.2 t): STA gain domain (S B = 0.2 > 0, so input = printed)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def figure_auv(results, scenario, plane, path):
@@ -771,10 +773,7 @@ def figure_auv(results, scenario, plane, path):
     figure.suptitle(f"AUV {plane}, {AUV_SCENARIOS[scenario]}, 20 % uncertainty: paper Fig. "
                     f"{PAPER_FIGURES[(scenario, plane)]}; h = {results.mode.auv_step:g} s, default readings "
                     f"(dotted: fin limit)", fontsize="medium")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def figure_step_effect(results, path):
@@ -809,10 +808,7 @@ def figure_step_effect(results, path):
         ax.set_ylabel("RMS(u - 50 ms moving average)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize="small")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def figure_summary(results, path):
@@ -849,10 +845,7 @@ def figure_summary(results, path):
          "AUV: chattering RMS of the fin command", "RMS(u - 50 ms average) [rad]")
     figure.suptitle(f"Summary ({results.mode.name} report, default readings; dotted: 1e-3 convergence bound, "
                     f"2 % of the reference amplitude)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def write_figures(results, out):
