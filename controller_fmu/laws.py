@@ -9,7 +9,7 @@ with e_hat from one of three observers:
     UDE:    u_n = -(S B)^-1 / tau [sigma + K2 int sigma] (26)
     STA:    u_n = -K3 |sigma|^(1/2) sign(sigma) + v,  v' = -K4 sign(sigma)   (31, errata)
 
-Gain domain (design notes, errata). Eqs. (20)-(31) are written for x' = u + d,
+Gain domain (README, "Readings of the paper"). Eqs. (20)-(31) are written for x' = u + d,
 but sigma' = -K sigma + S B (e + u_n) (eq. 18). For signDO and STA the observer
 term w(sigma) of (21)/(31) enters u_n in one of three readings:
     "sigma":   u_n = (S B)^-1 w    gains act on sigma', like eq. (26)

@@ -1,4 +1,4 @@
-"""The numbers the paper prints, and the readings the design notes add to them.
+"""The numbers the paper prints, and the readings this project adds where it is silent (README).
 
 Section 3.2.4 (benchmark) and section 6 (AUV). Where the paper is silent the
 value carries its source in the comment; everything else quotes the paper.
@@ -14,7 +14,7 @@ SURFACE_Y = (0.017, 0.082, 0.051)  # S_y, steering [v r psi]
 SURFACE_Z = (0.016, 0.065, 0.039)  # S_z, diving [q theta z], z positive up
 
 # Observer gains (section 6) and K of eq. (16), never printed: the UDE law (26)
-# is derived with K2 = K, so K = 5 (design notes, errata).
+# is derived with K2 = K, so K = 5.
 K = 5.0
 K1 = 1.0  # signDO, eq. (21)
 K2 = 5.0  # UDE, eq. (26)

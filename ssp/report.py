@@ -7,7 +7,7 @@ into a temporary folder). The runs go to a process pool (--jobs, default: every
 core); each worker simulates one run and reduces it to its metrics (ssp.metrics)
 and decimated traces for the figures.
 
-Readings and settings (design notes, errata):
+Readings and settings (README, "Readings of the paper"):
 - "default": the archives as built: signDO K1 in the input domain, STA K3, K4 in
   the sigma domain (through (S B)^-1), no fin limit; benchmark h = 1e-4, 40 s;
   AUV h = 1e-3, 100 s, 20 % uncertainty.
