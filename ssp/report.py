@@ -33,14 +33,13 @@ import shutil
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from plant_fmu.reference_slave import DEFAULTS as REFERENCE_DEFAULTS
 from ssp import metrics
-from ssp.scenarios import SYSTEMS
+from ssp.scenarios import SYSTEMS, with_parameters
 
 CONTROLLERS = ("signdo", "ude", "sta")
 LABELS = {"signdo": "signDO-SMC", "ude": "UDE-SMC", "sta": "STA-SMC"}
@@ -172,36 +171,17 @@ def plan_runs(mode):
 def variant_system(run):
     """The scenario-table system of a run with its reading's parameter overrides applied."""
     system = SYSTEMS[run.system]
-    overrides = run.overrides()
-    if not overrides:
-        return system
-    components = []
-    for component in system.components:
-        changes = dict(overrides.get(component.name, ()))
-        if changes:
-            kept = tuple((n, v) for n, v in component.parameters if n not in changes)
-            component = dataclasses.replace(component, parameters=kept + tuple(changes.items()))
-        components.append(component)
-    return dataclasses.replace(system, name=f"{system.name}-{run.reading}", components=tuple(components))
+    overrides = {name: dict(changes) for name, changes in run.overrides().items()}
+    return with_parameters(system, overrides, f"{system.name}-{run.reading}") if overrides else system
 
 
 def write_variant_archive(run, fmus_dir, directory):
     """<directory>/<system>-<reading>.ssp from the table entry and the FMUs built in fmus_dir."""
-    from ssp import systems
+    from ssp.systems import write_archive
 
     system = variant_system(run)
     target = Path(directory) / f"{system.name}.ssp"
-    if target.is_file():
-        return target
-    fmus = list(dict.fromkeys(c.fmu for c in system.components))
-    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(systems.SSD_NAME, systems.ssd_bytes(system))
-        for fmu in fmus:
-            path = Path(fmus_dir) / f"{fmu}.fmu"
-            if not path.is_file():
-                raise FileNotFoundError(f"{path} is missing: build the FMUs first ('auv-cosim build --out {fmus_dir}')")
-            archive.write(path, f"resources/{fmu}.fmu")
-    return target
+    return target if target.is_file() else write_archive(system, fmus_dir, directory)
 
 
 # --- one run: simulate and reduce -----------------------------------------------------------------------

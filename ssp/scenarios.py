@@ -219,6 +219,24 @@ def swap_controller(system, component, controller):
     return replace(system, name=f"{system.family}-{system.current}-{tag}", components=components)
 
 
+def with_parameters(system, overrides, name):
+    """The system renamed ``name``, with parameter values overridden per component.
+
+    overrides: {component name: {parameter: value}}; a parameter not yet bound is added.
+    """
+    unknown = set(overrides) - {c.name for c in system.components}
+    if unknown:
+        raise KeyError(f"system {system.name!r} has no component {', '.join(sorted(unknown))}")
+    components = []
+    for component in system.components:
+        changes = dict(overrides.get(component.name, {}))
+        if changes:
+            kept = tuple((n, v) for n, v in component.parameters if n not in changes)
+            component = replace(component, parameters=kept + tuple(changes.items()))
+        components.append(component)
+    return replace(system, name=name, components=tuple(components))
+
+
 def _table():
     systems = [_benchmark(current, controller) for current in BENCHMARK_CURRENTS for controller in CONTROLLER_FMUS]
     systems += [_auv(current, controller) for current in AUV_CURRENTS for controller in CONTROLLER_FMUS]

@@ -192,9 +192,13 @@ def check_fmu(fmu_path, fmu):
         raise SystemStructureError(f"{fmu_path} does not match the FMU sources: rebuild it with 'auv-cosim build'")
 
 
-def write_archive(name, fmus_dir):
-    """Write fmus_dir/<name>.ssp: the .ssd at the root and the FMUs it uses under resources/."""
-    system = _system(name)
+def write_archive(system, fmus_dir, directory=None):
+    """Write <directory>/<name>.ssp: the .ssd at the root and the FMUs it uses under resources/.
+
+    system: a name of the table or a System (e.g. from swap_controller); the FMUs are taken
+    from fmus_dir, which is also the default directory.
+    """
+    system = _system(system) if isinstance(system, str) else system
     fmus_dir = Path(fmus_dir)
     fmus = list(dict.fromkeys(c.fmu for c in system.components))
     for fmu in fmus:
@@ -202,7 +206,7 @@ def write_archive(name, fmus_dir):
         if not path.is_file():
             raise SystemStructureError(f"{path} is missing: build the FMUs first ('auv-cosim build')")
         check_fmu(path, fmu)
-    target = fmus_dir / f"{name}.ssp"
+    target = Path(directory or fmus_dir) / f"{system.name}.ssp"
     partial = target.with_name(target.name + ".partial")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr(SSD_NAME, ssd_bytes(system))

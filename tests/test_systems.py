@@ -8,6 +8,7 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
@@ -385,3 +386,36 @@ def test_third_party_importers_load_and_step(importer, name, archives):
         assert values["plant.uncertainty"] == 0.2
         assert values["current.d_y"] == pytest.approx(2 + 5 * math.sin(1.8 * t - math.pi / 2), abs=1e-9)
         assert math.isfinite(values["plant.psi"])
+
+
+def test_a_swapped_system_is_written_and_runs(fmu_dir, tmp_path):
+    """Swap the UDE of auv-slow-ude's diving plane for STA, write the archive, co-simulate it:
+    the steering plane (unchanged component) runs exactly as in the original system, the
+    diving plane now runs STA and behaves like the diving plane of auv-slow-sta."""
+    from ssp.master import simulate
+
+    derived = swap_controller(SYSTEMS["auv-slow-ude"], "diving", "sta")
+    path = systems.write_archive(derived, fmu_dir, tmp_path)
+    assert path == tmp_path / "auv-slow-mixed.ssp"
+    names = ["plant.psi", "steering.u", "plant.z", "diving.u"]
+    swapped = simulate(path, stop_time=2.0, outputs=names)
+    ude = simulate("auv-slow-ude", stop_time=2.0, outputs=names, fmus_dir=fmu_dir)
+    sta = simulate("auv-slow-sta", stop_time=2.0, outputs=names, fmus_dir=fmu_dir)
+    # the planes are decoupled: each follows its own controller alone
+    assert np.array_equal(swapped["plant.psi"], ude["plant.psi"])
+    assert np.array_equal(swapped["steering.u"], ude["steering.u"])
+    assert np.array_equal(swapped["plant.z"], sta["plant.z"])
+    assert np.array_equal(swapped["diving.u"], sta["diving.u"])
+    assert not np.array_equal(swapped["diving.u"], ude["diving.u"])
+
+
+def test_parameter_overrides_make_a_variant():
+    from ssp.scenarios import with_parameters
+
+    variant = with_parameters(SYSTEMS["auv-slow-sta"], {"plant": {"fin_saturation": True, "uncertainty": 0.1}},
+                              "auv-slow-sta-clamped")
+    plant = dict(variant.component("plant").parameters)
+    assert plant["fin_saturation"] is True and plant["uncertainty"] == 0.1
+    assert variant.components[1:] == SYSTEMS["auv-slow-sta"].components[1:]
+    with pytest.raises(KeyError, match="rudder"):
+        with_parameters(SYSTEMS["auv-slow-sta"], {"rudder": {"K": 1.0}}, "x")
