@@ -561,8 +561,9 @@ def plot(table, path, title):
     columns = 1 if len(panels) == 1 else 2
     figure, axes = plt.subplots(rows, columns, figsize=(6 * columns, 2.6 * rows), squeeze=False, sharex=True)
     for ax, (label, lines) in zip(axes.flat, panels):
-        for column, legend in lines:
-            ax.plot(table["time"], table[column], label=legend, linewidth=0.9)
+        for order, (column, legend) in enumerate(lines):  # the first line (plant, truth) drawn on top
+            ax.plot(table["time"], table[column], label=legend, linewidth=0.9, zorder=len(lines) - order,
+                    alpha=1.0 if order == 0 else 0.75)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
