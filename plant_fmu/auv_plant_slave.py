@@ -52,6 +52,8 @@ class AuvPlant(CosimSlave):
         self.steering = self.diving = None
 
     def initialize(self):
+        if self.uncertainty_seed < 0:
+            raise ModelError(f"uncertainty_seed = {self.uncertainty_seed} must not be negative")
         try:
             self.steering, self.diving = auv_planes(
                 u0=self.u0, rho=self.rho, depth_sign=self.depth_sign, uncertainty=self.uncertainty,
@@ -66,8 +68,6 @@ class AuvPlant(CosimSlave):
             if not math.isfinite(value):
                 raise ModelError(f"{name}_0 = {value!r} is not a finite number")
             setattr(self, name, value)
-        if self.uncertainty_seed < 0:
-            raise ModelError(f"uncertainty_seed = {self.uncertainty_seed} must not be negative")
         self._outputs()
 
     def _outputs(self):

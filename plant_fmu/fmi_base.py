@@ -67,8 +67,9 @@ class CosimSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.failure = None
         self.start_time = 0.0
-        self.initialized = False
+        self.initialized = False  # exitInitializationMode was called
         self.initializing = False
+        self.ready = False  # ... and initialize() succeeded: the model exists
         # value reference -> attribute name, per FMI type: readable variables, and the
         # settable ones (inputs and parameters); fixed parameters refuse changes after init
         self._readable = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
@@ -212,10 +213,17 @@ class CosimSlave(Fmi2Slave):
             self.failure = f"{type(error).__name__}: {error}"
         if self.failure is not None:
             self._error(f"{self.instance_name}: {self.failure}")
+        self.ready = self.failure is None
+
+    def _not_ready(self, action):
+        if self.failure is not None:
+            return self._error(f"{self.instance_name}: {action}: initialisation failed: {self.failure}")
+        return self._error(f"{self.instance_name}: {action}: not initialised (call fmi2ExitInitializationMode "
+                           "first)")
 
     def do_step(self, current_time, step_size):
-        if self.failure is not None:
-            return self._error(f"{self.instance_name}: not stepped, initialisation failed: {self.failure}")
+        if not self.ready:
+            return self._not_ready("not stepped")
         if not 0.0 < step_size < math.inf:
             return self._error(f"{self.instance_name}: communication step size {step_size!r} must be "
                                "positive and finite")
@@ -229,10 +237,19 @@ class CosimSlave(Fmi2Slave):
 
     def _get_fmu_state(self):
         variables = {v.name: v.getter() for v in self.vars.values()}
-        return {"variables": variables, "internal": self.save_state(), "failure": self.failure}
+        if not self.ready:
+            self._not_ready("no FMU state to get")
+            return {"variables": variables, "internal": None}
+        return {"variables": variables, "internal": self.save_state()}
 
     def _set_fmu_state(self, state):
+        if not self.ready:
+            self._not_ready("FMU state not set")
+            return
+        if state["internal"] is None:
+            self._error(f"{self.instance_name}: FMU state not set: it was taken before a successful "
+                        "initialisation")
+            return
         for name, value in state["variables"].items():
             setattr(self, name, value)
         self.restore_state(state["internal"])
-        self.failure = state["failure"]

@@ -30,6 +30,8 @@ class OceanCurrent(CosimSlave):
         self.generators = None
 
     def initialize(self):
+        if self.seed < 0:
+            raise ModelError(f"seed = {self.seed} must not be negative")
         generators = []
         for offset, plane in enumerate(("y", "z")):
             name = choice(f"profile_{plane}", getattr(self, f"profile_{plane}"), PROFILE_NAMES)

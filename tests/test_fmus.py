@@ -19,7 +19,6 @@ from tests.fmu_runner import FmuInstance
 
 BENCH = {"A11": 0.0, "A12": 1.0, "A13": 0.0, "A21": 0.0, "A22": 0.0, "A23": 1.0, "A31": 0.0, "A32": 0.0,
          "A33": 0.0, "B1": 0.0, "B2": 0.0, "B3": 1.0, "S1": 1.0, "S2": 0.96, "S3": 0.2}
-RNG = np.random.default_rng(42)
 
 
 def model_description(path):
@@ -69,9 +68,9 @@ def test_third_order_plant_honours_any_step_size(fmu_dir):
     assert plant.get("x1", "x2", "x3") == [1.0, -0.5, 0.25]
     a = np.array([[0, 1, 0], [0, 0, 1], [0, 0, 0]], float)
     b = np.array([0, 0, 1.0])
-    x, t = np.array([1.0, -0.5, 0.25]), 0.0
+    x, t, rng = np.array([1.0, -0.5, 0.25]), 0.0, np.random.default_rng(1)
     for h in (1e-4, 0.01, 0.37, 1e-3, 2.0, 0.05):
-        u, d = RNG.normal(size=2)
+        u, d = rng.normal(size=2)
         plant.step(t, h, u=u, d=d)
         x = _propagate(a, [b], x, [u + d], h)
         t += h
@@ -88,9 +87,9 @@ def test_auv_plant_matches_the_model_and_scipy(fmu_dir):
     x_y, x_z = np.array([0, 0, 0.1]), np.array([0, 0.02, -1.0])
     a_y, b_y = map(np.array, steering_matrices())
     a_z, b_z = map(np.array, diving_matrices())
-    t, h = 0.0, 0.05
+    t, h, rng = 0.0, 0.05, np.random.default_rng(2)
     for n in range(40):
-        dr, ds, dy, dz = RNG.normal(scale=0.2, size=4)
+        dr, ds, dy, dz = rng.normal(scale=0.2, size=4)
         plant.step(t, h, delta_r=dr, delta_s=ds, d_y=dy, d_z=dz)
         steering.step(dr, dy, h)
         diving.step(ds, dz, h)
@@ -152,11 +151,11 @@ CONTROLLERS = {
 def test_controller_fmu_follows_the_law(fmu_dir, name):
     parameters, observer = CONTROLLERS[name]
     inputs = ["x1", "x2", "x3", "x_r1", "x_r2", "x_r3", "dx_r1", "dx_r2", "dx_r3"]
-    samples = RNG.normal(size=(301, 9))
+    samples = np.random.default_rng(3).normal(size=(301, 9))
     controller = FmuInstance(fmu_dir / f"{name}.fmu", **BENCH, **parameters).initialize(
         **dict(zip(inputs, samples[0])))
     law = SlidingModeController(((0, 1, 0), (0, 0, 1), (0, 0, 0)), (0, 0, 1), paper.SURFACE_BENCHMARK, paper.K,
-                                observer(0.2))
+                                observer)
     law.update(*samples[0])
     outputs = ("u", "u_eq", "u_n", "sigma", "e_hat")
     assert controller.get(*outputs) == pytest.approx([law.u, law.u_eq, law.u_n, law.sigma, law.e_hat], rel=1e-14)
@@ -173,7 +172,7 @@ def test_controller_fmu_follows_the_law(fmu_dir, name):
 def test_controller_defaults_are_the_diving_plane(fmu_dir):
     controller = FmuInstance(fmu_dir / "StaSmc.fmu").initialize(x3=1.0)
     a, b = diving_matrices()
-    law = SlidingModeController(a, b, paper.SURFACE_Z, paper.K, Sta(paper.K3, paper.K4, "sigma", -0.0033))
+    law = SlidingModeController(a, b, paper.SURFACE_Z, paper.K, lambda sb: Sta(paper.K3, paper.K4, "sigma", sb))
     law.update(0, 0, 1.0, 0, 0, 0, 0, 0, 0)
     assert controller.get("u_eq", "sigma") == pytest.approx([law.u_eq, law.sigma])
     controller.close()
@@ -190,6 +189,8 @@ BAD_PARAMETERS = [
     ("OceanCurrent", {"profile_z": "storm%s"}, "profile_z"),
     ("OceanCurrent", {"profile_y": "gauss_markov", "gm_time_constant": -1.0}, "gm_time_constant"),
     ("OceanCurrent", {"omega_y": math.inf}, "omega_y"),
+    ("OceanCurrent", {"profile_y": "gauss_markov", "seed": -2}, "seed = -2"),
+    ("AuvPlant", {"uncertainty_seed": -1}, "uncertainty_seed"),
     ("AuvPlant", {"u0": 0.0}, "u0"),
     ("AuvPlant", {"depth_sign": 0}, "depth_sign"),
     ("AuvPlant", {"uncertainty": math.nan}, "uncertainty"),
@@ -324,7 +325,7 @@ def test_outputs_in_initialisation_mode_follow_parameters_and_inputs(fmu_dir):
     controller = FmuInstance(fmu_dir / "StaSmc.fmu", **BENCH)
     controller.set(x1=0.5, x2=1.0, x3=1.0)
     law = SlidingModeController(((0, 1, 0), (0, 0, 1), (0, 0, 0)), (0, 0, 1), paper.SURFACE_BENCHMARK, paper.K,
-                                Sta(0.2, 5.0, "sigma", 0.2))
+                                lambda sb: Sta(0.2, 5.0, "sigma", sb))
     law.update(0.5, 1.0, 1.0, 0, 0, 0, 0, 0, 0)
     assert controller.get("u", "sigma") == pytest.approx([law.u, law.sigma])
     for instance in (reference, plant, controller):
@@ -340,3 +341,21 @@ def test_freed_fmu_libraries_stay_loaded(fmu_dir):
     instance.close()
     maps = Path("/proc/self/maps").read_text()
     assert str(binaries / "SignDoSmc.so") in maps and str(binaries / "libpythonfmu-export.so") in maps
+
+
+@pytest.mark.parametrize("name, parameters", [("ThirdOrderPlant", {}), ("AuvPlant", {}), ("StaSmc", {}),
+                                              ("UdeSmc", {"tau": -1.0})])
+def test_state_and_steps_before_a_successful_initialisation_give_fmi2_error(fmu_dir, capsys, name, parameters):
+    instance = FmuInstance(fmu_dir / f"{name}.fmu", **parameters)  # in initialisation mode
+    for call, message in ((instance.slave.getFMUstate, "no FMU state to get"),
+                          (lambda: instance.slave.doStep(0.0, 0.1), "not stepped")):
+        with pytest.raises(FMICallException) as error:
+            call()
+        assert error.value.status == 3 and message in capsys.readouterr().out
+    if parameters:  # a failed initialisation is named as the reason
+        with pytest.raises(FMICallException):
+            instance.slave.exitInitializationMode()
+        with pytest.raises(FMICallException) as error:
+            instance.slave.getFMUstate()
+        assert error.value.status == 3 and "initialisation failed: tau" in capsys.readouterr().out
+    instance.close()
