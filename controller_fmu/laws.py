@@ -27,19 +27,6 @@ def sign(value):
     return 1.0 if value > 0.0 else -1.0 if value < 0.0 else 0.0
 
 
-def sliding_variable(s, x, x_r):
-    """sigma = S (x - x_r), eq. (12)."""
-    return s[0] * (x[0] - x_r[0]) + s[1] * (x[1] - x_r[1]) + s[2] * (x[2] - x_r[2])
-
-
-def equivalent_control(s, a, b, k, x, x_r, dx_r):
-    """u_eq of eq. (16)."""
-    sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2]
-    sa_x = sum(s[i] * (a[i][0] * x[0] + a[i][1] * x[1] + a[i][2] * x[2]) for i in range(3))
-    s_dxr = s[0] * dx_r[0] + s[1] * dx_r[1] + s[2] * dx_r[2]
-    return -(sa_x + k * sliding_variable(s, x, x_r) - s_dxr) / sb
-
-
 def domain_factor(domain, sb):
     """Factor applied to the observer term w(sigma) in the given gain domain."""
     if domain == "sigma":
@@ -121,15 +108,16 @@ class SlidingModeController:
     S A and (S B)^-1 are computed once, so a sample costs a few float operations.
     """
 
-    def __init__(self, a, b, s, k, observer, u_limit=None):
+    def __init__(self, a, b, s, k, make_observer, u_limit=None):
+        """make_observer(sb) builds the observer once S B is known to be invertible."""
         self.a, self.b, self.s, self.k = a, b, s, k
         self.sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2]
         if self.sb == 0.0 or not math.isfinite(self.sb):
-            raise ValueError(f"S*B = {self.sb!r}: the sliding surface does not see the input, "
-                             "(S B)^-1 in eq. (16) is singular")
+            raise ValueError(f"S*B = {self.sb!r} (S = {s}, B = {b}): the sliding surface does not see the "
+                             "input, (S B)^-1 in eq. (16) is singular")
         self._inv_sb = 1.0 / self.sb
         self._sa = tuple(sum(s[i] * a[i][j] for i in range(3)) for j in range(3))
-        self.observer = observer
+        self.observer = make_observer(self.sb)
         self.u_limit = u_limit
         self.sigma = self.u_eq = self.u_n = self.e_hat = self.u = 0.0
 

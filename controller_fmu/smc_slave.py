@@ -3,6 +3,7 @@ import math
 
 from controller_fmu.defaults import A_DEFAULT, B_DEFAULT, S_DEFAULT
 from controller_fmu.laws import SlidingModeController
+from plant_fmu import nps_auv2
 from plant_fmu.fmi_base import CosimSlave, ModelError, finite, positive
 from plant_fmu.paper import K
 
@@ -39,7 +40,8 @@ class SmcSlave(CosimSlave):
             self.real_parameter(f"S{i + 1}", S_DEFAULT[i], "1", f"sliding surface S[{i + 1}] of eq. (12)")
         self.real_parameter("K", K, "1/s", "sigma feedback gain K of eq. (16), K > 0")
         self.boolean_parameter("u_saturation", False, "clamp u to +-u_limit")
-        self.real_parameter("u_limit", 0.349, "1", "output limit when u_saturation (fin limit 0.349 rad)")
+        self.real_parameter("u_limit", nps_auv2.FIN_LIMIT, "1", "output limit when u_saturation (default: the "
+                            "NPS AUV II fin limit in rad)")
         for i in range(3):
             self.real_input(f"x{i + 1}", 0.0, "1", f"plant state x{i + 1}, {PLANT_UNITS}")
         for i in range(3):
@@ -51,6 +53,7 @@ class SmcSlave(CosimSlave):
         self.law = None
 
     def observer(self, sb):
+        """The observer of eq. (21), (26) or (31) for a surface with S B = sb."""
         raise NotImplementedError
 
     def initialize(self):
@@ -58,12 +61,9 @@ class SmcSlave(CosimSlave):
         b = tuple(finite(f"B{i}", getattr(self, f"B{i}")) for i in (1, 2, 3))
         s = tuple(finite(f"S{i}", getattr(self, f"S{i}")) for i in (1, 2, 3))
         k = positive("K", self.K)
-        sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2]
-        if sb == 0.0:
-            raise ModelError("S*B = 0 (S = {}, B = {}): (S B)^-1 of eq. (16) is singular".format(s, b))
         limit = positive("u_limit", self.u_limit) if self.u_saturation else None
         try:
-            self.law = SlidingModeController(a, b, s, k, self.observer(sb), limit)
+            self.law = SlidingModeController(a, b, s, k, self.observer, limit)
         except ValueError as error:
             raise ModelError(str(error)) from None
         self._sample()

@@ -86,11 +86,3 @@ class LinearPlant3:
         self.x1 = self._p11 * x1 + self._p12 * x2 + self._p13 * x3 + self._gu1 * u + self._gd1 * d
         self.x2 = self._p21 * x1 + self._p22 * x2 + self._p23 * x3 + self._gu2 * u + self._gd2 * d
         self.x3 = self._p31 * x1 + self._p32 * x2 + self._p33 * x3 + self._gu3 * u + self._gd3 * d
-
-    def derivative(self, u, d):
-        """x' at the current state: the plant's right-hand side."""
-        x = (self.x1, self.x2, self.x3)
-        return tuple(
-            sum(a_ij * x_j for a_ij, x_j in zip(row, x)) + bu * u + bd * d
-            for row, bu, bd in zip(self.a, self.b_u, self.b_d)
-        )

@@ -150,10 +150,9 @@ class ControllerModel:
         a = tuple(tuple(p[f"A{i}{j}"] for j in (1, 2, 3)) for i in (1, 2, 3))
         b = tuple(p[f"B{i}"] for i in (1, 2, 3))
         s = tuple(p[f"S{i}"] for i in (1, 2, 3))
-        sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2]
-        observer = {"SignDoSmc": lambda: SignDo(p.get("K1"), p.get("gain_domain"), sb),
-                    "UdeSmc": lambda: Ude(p.get("tau"), p.get("K2"), sb),
-                    "StaSmc": lambda: Sta(p.get("K3"), p.get("K4"), p.get("gain_domain"), sb)}[kind]()
+        observer = {"SignDoSmc": lambda sb: SignDo(p["K1"], p["gain_domain"], sb),
+                    "UdeSmc": lambda sb: Ude(p["tau"], p["K2"], sb),
+                    "StaSmc": lambda sb: Sta(p["K3"], p["K4"], p["gain_domain"], sb)}[kind]
         self.law = SlidingModeController(a, b, s, p["K"], observer, p["u_limit"] if p["u_saturation"] else None)
 
     def sample(self, inputs):

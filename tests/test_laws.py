@@ -4,8 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from controller_fmu.laws import (SignDo, SlidingModeController, Sta, Ude, domain_factor,
-                                 equivalent_control, sliding_variable)
+from controller_fmu.laws import SignDo, SlidingModeController, Sta, Ude, domain_factor
 from plant_fmu import paper
 from plant_fmu.auv import diving_matrices, steering_matrices
 
@@ -23,41 +22,50 @@ def _numpy_u_eq(a, b, s, k, x, xr, dxr):
     return -(s @ a @ x + k * sigma - s @ dxr) / (s @ b)
 
 
+def _u_eq(a, b, s):
+    """u_eq of the controller alone (an observer whose u_n is 0: signDO with K1 = 0)."""
+    law = SlidingModeController(a, b, s, paper.K, lambda sb: SignDo(0.0, "input", sb))
+    law.update(*X, *XR, *DXR)
+    assert law.u_n == 0.0 and law.u == law.u_eq
+    return law
+
+
 @pytest.mark.parametrize("a, b, s", [(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK),
                                      (*steering_matrices(), paper.SURFACE_Y),
                                      (*diving_matrices(), paper.SURFACE_Z)])
 def test_equivalent_control_is_eq_16(a, b, s):
-    assert sliding_variable(s, X, XR) == pytest.approx(np.dot(s, np.subtract(X, XR)))
-    assert equivalent_control(s, a, b, paper.K, X, XR, DXR) == pytest.approx(
-        _numpy_u_eq(a, b, s, paper.K, X, XR, DXR), rel=1e-12)
+    law = _u_eq(a, b, s)
+    assert law.sigma == pytest.approx(np.dot(s, np.subtract(X, XR)), rel=1e-14)  # eq. (12)
+    assert law.u_eq == pytest.approx(_numpy_u_eq(a, b, s, paper.K, X, XR, DXR), rel=1e-12)
 
 
 @pytest.mark.parametrize("a, b, s", [(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK),
                                      (*diving_matrices(), paper.SURFACE_Z)])
 def test_equivalent_control_gives_sigma_dot_minus_k_sigma(a, b, s):
     """Eq. (18) with e = e_hat = 0: sigma' = S (A x + B u_eq - dx_r) = -K sigma."""
-    u = equivalent_control(s, a, b, paper.K, X, XR, DXR)
-    x_dot = np.array(a) @ X + np.array(b) * u
+    law = _u_eq(a, b, s)
+    x_dot = np.array(a) @ X + np.array(b) * law.u_eq
     sigma_dot = np.dot(s, x_dot - np.array(DXR))
-    assert sigma_dot == pytest.approx(-paper.K * sliding_variable(s, X, XR), rel=1e-10)
+    assert sigma_dot == pytest.approx(-paper.K * np.dot(s, np.subtract(X, XR)), rel=1e-10)
 
 
 def test_controller_combines_u_eq_and_u_n():
     a, b = diving_matrices()
-    law = SlidingModeController(a, b, paper.SURFACE_Z, paper.K, SignDo(1.0, "input", np.dot(paper.SURFACE_Z, b)))
+    law = SlidingModeController(a, b, paper.SURFACE_Z, paper.K, lambda sb: SignDo(1.0, "input", sb))
     law.update(*X, *XR, *DXR)
     assert law.u_eq == pytest.approx(_numpy_u_eq(a, b, paper.SURFACE_Z, paper.K, X, XR, DXR), rel=1e-12)
+    assert law.u_n == -np.sign(np.dot(paper.SURFACE_Z, np.subtract(X, XR))) * np.sign(np.dot(paper.SURFACE_Z, b))
     assert law.u == pytest.approx(law.u_eq + law.u_n) and law.e_hat == -law.u_n
-    assert law.sigma == pytest.approx(sliding_variable(paper.SURFACE_Z, X, XR))
 
 
 def test_singular_s_times_b_is_refused():
     with pytest.raises(ValueError, match="singular"):
-        SlidingModeController(BENCH_A, BENCH_B, (1.0, 1.0, 0.0), 5.0, SignDo(1.0, "input", 1.0))
+        SlidingModeController(BENCH_A, BENCH_B, (1.0, 1.0, 0.0), 5.0, lambda sb: Ude(0.1, 5.0, sb))
 
 
 def test_output_limit():
-    law = SlidingModeController(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK, 5.0, SignDo(2.0, "input", 0.2), u_limit=0.5)
+    law = SlidingModeController(BENCH_A, BENCH_B, paper.SURFACE_BENCHMARK, 5.0, lambda sb: SignDo(2.0, "input", sb),
+                                u_limit=0.5)
     law.update(10.0, 0, 0, 0, 0, 0, 0, 0, 0)
     assert law.u == -0.5 and law.u_eq + law.u_n < -0.5
 
@@ -126,10 +134,9 @@ def test_nominal_planes_track_their_references(observer):
     laws = []
     for plane, surface in zip(planes, (paper.SURFACE_Y, paper.SURFACE_Z)):
         a, b = plane.nominal
-        sb = np.dot(surface, b)
-        make = {"signdo": lambda: SignDo(paper.K1, "input", sb), "ude": lambda: Ude(paper.TAU, paper.K2, sb),
-                "sta": lambda: Sta(paper.K3, paper.K4, "sigma", sb)}[observer]
-        laws.append(SlidingModeController(a, b, surface, paper.K, make()))
+        make = {"signdo": lambda sb: SignDo(paper.K1, "input", sb), "ude": lambda sb: Ude(paper.TAU, paper.K2, sb),
+                "sta": lambda sb: Sta(paper.K3, paper.K4, "sigma", sb)}[observer]
+        laws.append(SlidingModeController(a, b, surface, paper.K, make))
     h, worst = 1e-3, [0.0, 0.0]
     for n in range(60_000):
         t = n * h

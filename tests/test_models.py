@@ -131,7 +131,8 @@ def test_lumped_uncertainty_is_what_sigma_sees(plane_index):
     a, b = plane.nominal
     plane.delta, plane.d = 0.13, -0.4
     x = np.array((plane.plant.x1, plane.plant.x2, plane.plant.x3))
-    x_dot_true = np.array(plane.plant.derivative(plane.delta, plane.d))
+    plant = plane.plant
+    x_dot_true = np.array(plant.a) @ x + np.array(plant.b_u) * plane.delta + np.array(plant.b_d) * plane.d
     lhs = np.dot(surface, x_dot_true)
     rhs = np.dot(surface, np.array(a) @ x) + np.dot(surface, b) * (plane.delta + plane.e)
     assert lhs == pytest.approx(rhs, rel=1e-12)
