@@ -25,7 +25,9 @@ import math
 
 import numpy as np
 
-FIN_LIMIT = 0.349  # rad, +-20 deg fin limit of the NPS AUV II (Healey & Lienard 1993)
+from plant_fmu import nps_auv2
+
+FIN_LIMIT = nps_auv2.FIN_LIMIT  # rad, +-20 deg fin limit of the NPS AUV II
 CHATTER_WINDOW = 0.05  # s, moving-average window of the high-frequency RMS
 SETTLING_BAND = 0.02  # fraction of the step size
 

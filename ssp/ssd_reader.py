@@ -113,19 +113,19 @@ def _parse(data, label, schema_name):
 
 
 def _float(text, what):
+    """A finite number: every number the SSD gives (times, step, factors, Real values) must be one."""
     try:
         value = float(text)
     except (TypeError, ValueError):
         raise SspError(f"{what} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise SspError(f"{what} = {text!r} is not a finite number")
     return value
 
 
 def _value(kind, text, what):
     if kind == "Real":
-        value = _float(text, what)
-        if not math.isfinite(value):
-            raise SspError(f"{what} = {text!r} is not a finite number")
-        return value
+        return _float(text, what)
     if kind in ("Integer", "Enumeration"):
         try:
             return int(text)

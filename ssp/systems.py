@@ -47,16 +47,10 @@ from lxml import etree
 
 from ssp import fmu_build
 from ssp.scenarios import SYSTEMS
+from ssp.ssd_reader import NS, OSP_ANNOTATION, SSD_NAME
 
-NAMESPACES = {
-    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-}
-OSP_ANNOTATION = "com.opensimulationplatform"
+NAMESPACES = {**NS, "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
 PARAMETER_SET = "default"
-SSD_NAME = "SystemStructure.ssd"
 SOURCES = Path(__file__).resolve().parent / "systems"
 FMI_TYPES = ("Real", "Integer", "Boolean", "String")
 

@@ -449,6 +449,11 @@ ERRORS = [
      "parameter 'profile_y' is String in the FMU but bound as Integer"),
     ("bad number", lambda p, f: corrupt(p, f, ('<ssv:Real value="0.3"/>', '<ssv:Real value="lots"/>')), {},
      "parameter 'x1_0' = 'lots' is not a number"),
+    ("nan start time", lambda p, f: corrupt(p, f, ('startTime="0.0"', 'startTime="NaN"')), {},
+     "startTime = 'NaN' is not a finite number"),
+    ("infinite factor", lambda p, f: corrupt(p, f, ('endConnector="d">', 'endConnector="d"><ssc:LinearTransformation '
+                                                                          'factor="INF" offset="0"/>')), {},
+     "factor = 'INF' is not a finite number"),
     ("zero step", lambda p, f: corrupt(p, f), {"step": 0.0}, "communication step 0.0 must be a positive"),
     ("negative step", lambda p, f: corrupt(p, f), {"step": -1e-3}, "communication step -0.001 must be a positive"),
     ("nan step", lambda p, f: corrupt(p, f), {"step": math.nan}, "communication step nan must be a positive"),
