@@ -163,6 +163,7 @@ def run_fmu_fmpy(fmu_path, parameters, inputs, input_rows, outputs, step, start_
         slave.terminate()
     finally:
         slave.freeInstance()
+        shutil.rmtree(unzipped, ignore_errors=True)
     return result
 
 

@@ -1,4 +1,6 @@
 """A small fmpy-based driver for one FMU instance, used by the FMU tests."""
+import shutil
+
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -42,3 +44,4 @@ class FmuInstance:
     def close(self):
         self.slave.terminate()
         self.slave.freeInstance()
+        shutil.rmtree(self.slave.unzipDirectory, ignore_errors=True)
