@@ -53,8 +53,7 @@ def _run_ecos(path, stop, step):
     with ecospy.EcosSimulation(ssp_path=str(path), step_size=step) as simulation:
         if not simulation.init(0.0, names[0] if len(names) == 1 else None):
             raise RuntimeError(f"init failed: {ecospy.EcosLib.get_last_error()}")
-        for _ in range(round(stop / step)):
-            simulation.step()
+        simulation.step(round(stop / step))  # all steps in one call: no Python overhead per step
         simulation.terminate()
 
 
@@ -64,11 +63,10 @@ def _run_libcosim(path, stop, step):
 
     log_output_level(CosimLogLevel.WARNING)
     execution = CosimExecution.from_ssp_file(str(path), step_size=round(step * 1e9))
-    for _ in range(round(stop / step)):
-        if not execution.step():
-            from libcosimpy._internal import get_last_error_message
+    if not execution.step(round(stop / step)):  # all steps in one call: no Python overhead per step
+        from libcosimpy._internal import get_last_error_message
 
-            raise RuntimeError(f"step failed: {get_last_error_message()}")
+        raise RuntimeError(f"step failed: {get_last_error_message()}")
 
 
 def _run_floor(path, stop, step):
@@ -121,14 +119,10 @@ def _run_floor(path, stop, step):
 
 def _raw_calls(fmu, inputs, outputs, steps, step):
     """s per setReal + doStep + getReal through ctypes prototypes on the FMU's library (no fmpy wrappers)."""
-    values_call = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
-    step_call = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+    from ssp.master import _c_do_step, _c_status_call, _raw
 
-    def raw(name, prototype):
-        return prototype(ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value)
-
-    set_real, get_real, do_step = (raw("fmi2SetReal", values_call), raw("fmi2GetReal", values_call),
-                                   raw("fmi2DoStep", step_call))
+    set_real, get_real, do_step = (_raw(fmu, "fmi2SetReal", _c_status_call), _raw(fmu, "fmi2GetReal", _c_status_call),
+                                   _raw(fmu, "fmi2DoStep", _c_do_step))
     in_vrs = (ctypes.c_uint * max(len(inputs), 1))(*inputs)
     out_vrs = (ctypes.c_uint * max(len(outputs), 1))(*outputs)
     in_values = (ctypes.c_double * max(len(inputs), 1))()
