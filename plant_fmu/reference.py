@@ -20,7 +20,6 @@ stable for the NPS AUV II (p = -0.32 1/s at u0 = 1.8288 m/s). v_r is its
 response to the heading: the steady-state sinusoid for 'sine'; for 'steps' the
 exact response to each smoothed switch, from v_r = 0 before the first one.
 """
-import cmath
 import math
 
 SIGNAL_MODES = frozenset({"constant", "steps", "sine"})
@@ -89,16 +88,24 @@ class SwayDynamics:
         self.q2 = b[0] / b[1]
         if not self.p < 0.0:
             raise ValueError(f"sway dynamics pole p = {self.p!r} is not stable: no bounded v_r")
+        self._sine = (None, 0.0, 0.0)  # (heading, Re G, Im G) of the last sine heading
 
-    def response(self, heading, t):
-        """(v_r, v_r') driven by the heading signal's r = psi' and r' = psi''."""
-        _, r, dr, _ = heading.derivatives(t)
+    def _sine_gain(self, heading):
+        """G = A w (q1 + i w q2) / (i w - p): v_r = Re(G e^(i (w t + phase))), computed once per heading."""
+        if self._sine[0] is not heading:
+            w = heading.omega
+            gain = heading.amplitude * w * complex(self.q1, w * self.q2) / complex(-self.p, w)
+            self._sine = (heading, gain.real, gain.imag)
+        return self._sine[1], self._sine[2]
+
+    def response(self, heading, t, r, dr):
+        """(v_r, v_r') driven by the heading signal, whose r = psi' and r' = psi'' at t are given."""
         if heading.mode == "constant":
             v = 0.0
         elif heading.mode == "sine":
-            w = heading.omega
-            gain = heading.amplitude * w * complex(self.q1, w * self.q2) / complex(-self.p, w)
-            v = (gain * cmath.exp(1j * (w * t + heading.phase))).real
+            real, imaginary = self._sine_gain(heading)
+            angle = heading.omega * t + heading.phase
+            v = real * math.cos(angle) - imaginary * math.sin(angle)
         else:
             settled = _SETTLED * max(heading.tau, -1.0 / self.p)
             _, recent = heading.switches(t, settled)
@@ -125,7 +132,7 @@ class SwayDynamics:
 def steering_reference(heading, sway, t):
     """(x_r, dx_r) of the steering plane [v r psi] from the heading signal."""
     psi, dpsi, ddpsi, _ = heading.derivatives(t)
-    v, dv = sway.response(heading, t)
+    v, dv = sway.response(heading, t, dpsi, ddpsi)
     return (v, dpsi, psi), (dv, ddpsi, dpsi)
 
 

@@ -275,4 +275,4 @@ def test_sine_sway_reference_is_the_steady_state_of_an_ode_solution():
     rhs = lambda t, v: [sway.p * v[0] + sway.q1 * heading.derivatives(t)[1] + sway.q2 * heading.derivatives(t)[2]]
     solution = solve_ivp(rhs, (0.0, 120.0), [0.0], rtol=1e-11, atol=1e-12, dense_output=True)
     for t in (100.0, 110.0, 120.0):  # 120 s = 38 time constants: the initial condition is forgotten
-        assert solution.sol(t)[0] == pytest.approx(sway.response(heading, t)[0], abs=1e-9)
+        assert solution.sol(t)[0] == pytest.approx(steering_reference(heading, sway, t)[0][0], abs=1e-9)
