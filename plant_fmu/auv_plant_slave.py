@@ -44,9 +44,11 @@ class AuvPlant(CosimSlave):
         for name, (unit, text) in STATES.items():
             self.real_output(name, 0.0, unit, text)
         self.real_output("e_y", 0.0, "rad", "true lumped uncertainty of the steering plane "
-                                            "(S_y b_y)^-1 S_y (dA x + db delta_r) + d_y")
+                                            "(S_y b_y)^-1 S_y (dA x + db delta_r) + d_y, with x at the end of the "
+                                            "step and delta_r, d_y held over it (at initialisation: as set so far)")
         self.real_output("e_z", 0.0, "rad", "true lumped uncertainty of the diving plane "
-                                            "(S_z b_z)^-1 S_z (dA x + db delta_s) + d_z")
+                                            "(S_z b_z)^-1 S_z (dA x + db delta_s) + d_z, with x at the end of the "
+                                            "step and delta_s, d_z held over it (at initialisation: as set so far)")
         self.real_output("delta_r_applied", 0.0, "rad", "rudder angle applied over the last step")
         self.real_output("delta_s_applied", 0.0, "rad", "stern plane angle applied over the last step")
         self.steering = self.diving = None
@@ -67,7 +69,8 @@ class AuvPlant(CosimSlave):
             value = getattr(self, f"{name}_0")
             if not math.isfinite(value):
                 raise ModelError(f"{name}_0 = {value!r} is not a finite number")
-            setattr(self, name, value)
+        for plane, command, d in ((self.steering, self.delta_r, self.d_y), (self.diving, self.delta_s, self.d_z)):
+            plane.delta, plane.d = plane.applied(command), d
         self._outputs()
 
     def _outputs(self):

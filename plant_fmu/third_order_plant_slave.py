@@ -18,13 +18,15 @@ class ThirdOrderPlant(CosimSlave):
         self.real_input("d", 0.0, "1", "matched disturbance d, held over the step")
         for i in (1, 2, 3):
             self.real_output(f"x{i}", X0[i - 1], "1", f"state x{i} at the end of the step")
-        self.real_output("e", 0.0, "1", "true lumped uncertainty e = d (no parametric uncertainty)")
+        self.real_output("e", 0.0, "1", "true lumped uncertainty e = d (no parametric uncertainty): the d held "
+                                        "over the last step (at initialisation: the d set so far)")
         self.plant = None
 
     def initialize(self):
         x0 = [finite(f"x{i}_0", getattr(self, f"x{i}_0")) for i in (1, 2, 3)]
         self.plant = third_order_plant(x0)
         self.x1, self.x2, self.x3 = x0
+        self.e = self.d
 
     def step(self, current_time, step_size):
         u, d = self.u, self.d

@@ -54,6 +54,7 @@ class ThirdOrderModel:
         self.e = 0.0
 
     def initialize(self, inputs):
+        self.e = inputs["d"]
         return self.values()
 
     def values(self):
@@ -79,6 +80,8 @@ class AuvModel:
             x0_z=(p["q_0"], p["theta_0"], p["z_0"]), fin_limit=p["fin_limit"] if p["fin_saturation"] else None)
 
     def initialize(self, inputs):
+        for plane, command, d in ((self.steering, "delta_r", "d_y"), (self.diving, "delta_s", "d_z")):
+            plane.delta, plane.d = plane.applied(inputs[command]), inputs[d]
         return self.values()
 
     def values(self):

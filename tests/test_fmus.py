@@ -321,14 +321,18 @@ def test_outputs_in_initialisation_mode_follow_parameters_and_inputs(fmu_dir):
     reference = FmuInstance(fmu_dir / "Reference.fmu", heading_amplitude=0.4, heading_omega=0.2)
     assert reference.get("psi_r", "r_r") == pytest.approx([0.0, 0.4 * 0.2])
     plant = FmuInstance(fmu_dir / "ThirdOrderPlant.fmu", x1_0=0.5)
-    assert plant.get("x1") == [0.5]
+    plant.set(d=0.7)
+    assert plant.get("x1", "e") == [0.5, 0.7]
+    auv = FmuInstance(fmu_dir / "AuvPlant.fmu", fin_saturation=True)  # no uncertainty: e = d
+    auv.set(d_y=2.5, d_z=-3.0, delta_r=1.0)
+    assert auv.get("e_y", "e_z", "delta_r_applied") == pytest.approx([2.5, -3.0, 0.349])
     controller = FmuInstance(fmu_dir / "StaSmc.fmu", **BENCH)
     controller.set(x1=0.5, x2=1.0, x3=1.0)
     law = SlidingModeController(((0, 1, 0), (0, 0, 1), (0, 0, 0)), (0, 0, 1), paper.SURFACE_BENCHMARK, paper.K,
                                 lambda sb: Sta(0.2, 5.0, "sigma", sb))
     law.update(0.5, 1.0, 1.0, 0, 0, 0, 0, 0, 0)
     assert controller.get("u", "sigma") == pytest.approx([law.u, law.sigma])
-    for instance in (reference, plant, controller):
+    for instance in (reference, plant, auv, controller):
         instance.slave.exitInitializationMode()
         instance.close()
 
