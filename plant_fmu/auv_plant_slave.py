@@ -3,7 +3,7 @@ import math
 
 from plant_fmu import nps_auv2
 from plant_fmu.auv import auv_planes
-from plant_fmu.fmi_base import CosimSlave, ModelError
+from plant_fmu.fmi_base import CosimSlave, ModelError, finite
 from plant_fmu.paper import SURFACE_Y, SURFACE_Z
 
 STATES = {
@@ -66,9 +66,7 @@ class AuvPlant(CosimSlave):
         except ValueError as error:
             raise ModelError(str(error)) from None
         for name in STATES:
-            value = getattr(self, f"{name}_0")
-            if not math.isfinite(value):
-                raise ModelError(f"{name}_0 = {value!r} is not a finite number")
+            finite(f"{name}_0", getattr(self, f"{name}_0"))
         for plane, command, d in ((self.steering, self.delta_r, self.d_y), (self.diving, self.delta_s, self.d_z)):
             plane.delta, plane.d = plane.applied(command), d
         self._outputs()
