@@ -28,20 +28,32 @@ Coupling over one step [t_n, t_n+1], components in SSD Element order:
       step late (u_n+1 = f(x_n, r_n)).
 A connection end receives factor * start + offset (ssc:LinearTransformation).
 
-Each run extracts the FMUs once into a temporary folder (removed at the end)
-and terminates and frees every instance at the end, also after an error. The
-FMUs' libraries stay loaded: dlclose of a pythonfmu library corrupts the heap.
+Results stream: the steps run in chunks of CHUNK rows through a buffer of
+CHUNK + 1 rows, so memory stays flat however long the run. Each finished chunk
+goes to the recorders: simulate() fills a preallocated table (refused up front
+when it would not fit in memory), simulate_to_csv() appends to a temporary file
+beside the target and renames it into place at the end, so a CSV is never
+truncated or half-written. When an FMU fails mid-run, the rows up to the last
+complete step are kept (the CSV is still renamed into place; simulate()'s error
+carries them as CosimError.partial) and the error names the component, the
+call, the time and the status.
 
-Hot path: per component and step, its inputs are gathered from the result
-array into a small buffer (factor * value + offset), then one fmi2SetReal, one
+Each run extracts the FMUs once into a temporary folder (removed at the end)
+and terminates and frees every instance at the end, also after an error (not
+after fmi2Fatal: then no further call is allowed to that FMU). The FMUs'
+libraries stay loaded: dlclose of a pythonfmu library corrupts the heap.
+
+Hot path: per component and step, its inputs are gathered from the buffer
+(factor * value + offset) into a small staging array, then one fmi2SetReal, one
 fmi2DoStep and one fmi2GetReal that writes the component's outputs directly
-into the preallocated result array; every status is checked. All column
-indices and value references are precomputed. The loop runs in C
-(ssp/master_loop.c, compiled once per content hash into ~/.cache/auv-cosim and
-called through ctypes.PyDLL, so the GIL stays held while the Python FMUs
-re-enter the interpreter); without a C compiler the same loop runs in Python
-on ctypes prototypes of the FMU's functions.
+into the buffer; every status is checked. All column indices and value
+references are precomputed. The loop runs in C (ssp/master_loop.c, compiled
+once per content hash into ~/.cache/auv-cosim and called through ctypes.PyDLL,
+so the GIL stays held while the Python FMUs re-enter the interpreter); without
+a C compiler the same loop runs in Python on ctypes prototypes of the FMU's
+functions.
 """
+import csv
 import ctypes
 import hashlib
 import io
@@ -67,14 +79,27 @@ COUPLINGS = ("gauss-seidel", "jacobi")
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 SSV_TO_FMI = {"Real": ("Real",), "Integer": ("Integer", "Enumeration"), "Enumeration": ("Enumeration", "Integer"),
               "Boolean": ("Boolean",), "String": ("String",)}
-PROGRESS_CHUNK = 2000  # steps between progress-bar updates
+CHUNK = 2000  # steps per buffer fill: recorders and the progress bar are fed once a chunk
+MAX_STEPS = 10**9  # a longer grid is almost surely a unit mistake in the stop time or the step
+# SSD connector kind -> FMI causality; SSD connector type -> FMI variable type
+CONNECTOR_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
+                       "calculatedParameter": "calculatedParameter"}
 
 _c_status_call = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 _c_do_step = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
 
 
+class UnknownSystem(SspError):
+    """A system name that names no built system."""
+
+
 class CosimError(RuntimeError):
-    """A failure while simulating: which component, when, and what the FMU logged."""
+    """A failure while simulating: which component, when, and what the FMU logged.
+
+    partial: the results up to the last complete step (set by simulate()).
+    """
+
+    partial = None
 
 
 def _raw(fmu, name, prototype):
@@ -127,22 +152,45 @@ class _Slave:
         self.unzip_dir = unzip_dir
         self.fmu = None
         self.initialized = False
+        self.siblings = [self]  # the instances sharing this FMU's library: an fmi2Fatal ends them all
+        self.fatal = False
+
+    @property
+    def label(self):
+        return f"component {self.name!r} ({Path(self.source).name})"
+
+    def check_connectors(self):
+        """Every SSD connector must be a variable of the FMU with the kind and type the SSD declares."""
+        for connector in self.component.connectors.values():
+            variable = self.variables.get(connector.name)
+            if variable is None:
+                raise SspError(f"{self.label}: connector {connector.name!r} is not a variable of the FMU")
+            if connector.kind not in CONNECTOR_CAUSALITY:
+                raise SspError(f"{self.label}: connector {connector.name!r} has kind {connector.kind!r}; supported: "
+                               f"{', '.join(CONNECTOR_CAUSALITY)}")
+            if variable.causality != CONNECTOR_CAUSALITY[connector.kind]:
+                raise SspError(f"{self.label}: connector {connector.name!r} is declared {connector.kind} but the "
+                               f"FMU's variable has causality {variable.causality}")
+            if connector.type and connector.type != variable.type:
+                raise SspError(f"{self.label}: connector {connector.name!r} is declared {connector.type} but the "
+                               f"FMU's variable is {variable.type}")
 
     def variable(self, name, causalities, role):
         variable = self.variables.get(name)
         if variable is None:
-            raise SspError(f"component {self.name!r} ({Path(self.source).name}): {role} {name!r} is not a variable "
-                           "of the FMU")
+            raise SspError(f"{self.label}: {role} {name!r} is not a variable of the FMU")
         if variable.causality not in causalities:
-            raise SspError(f"component {self.name!r} ({Path(self.source).name}): {role} {name!r} has causality "
-                           f"{variable.causality}, expected {' or '.join(causalities)}")
+            raise SspError(f"{self.label}: {role} {name!r} has causality {variable.causality}, expected "
+                           f"{' or '.join(causalities)}")
         return variable
 
     def fail(self, call, t, status=None):
+        if status == 4:  # fmi2Fatal: no further call to any instance of this FMU
+            for sibling in self.siblings:
+                sibling.fatal = True
         where = f" at t = {t!r}" if t is not None else ""
         label = f" with {STATUS[status]}" if status is not None and 0 <= status < len(STATUS) else " "
-        raise CosimError(f"component {self.name!r} ({Path(self.source).name}): {call} failed{label.rstrip()}{where}: "
-                         f"{self.log.last(self.name)}")
+        raise CosimError(f"{self.label}: {call} failed{label.rstrip()}{where}: {self.log.last(self.name)}")
 
     def call(self, call, function, *args, t=None):
         try:
@@ -165,10 +213,10 @@ class _Slave:
         self.do_step = _raw(self.fmu, "fmi2DoStep", _c_do_step)
 
     def set_parameter(self, parameter):
-        variable = self.variable(parameter.name, ("parameter", "input"), f"parameter ({parameter.origin})")
+        variable = self.variable(parameter.name, ("parameter",), f"parameter ({parameter.origin})")
         if variable.type not in SSV_TO_FMI[parameter.type]:
-            raise SspError(f"component {self.name!r} ({Path(self.source).name}): parameter {parameter.name!r} is "
-                           f"{variable.type} in the FMU but bound as {parameter.type} ({parameter.origin})")
+            raise SspError(f"{self.label}: parameter {parameter.name!r} is {variable.type} in the FMU but bound as "
+                           f"{parameter.type} ({parameter.origin})")
         vr, value, fmu = [variable.valueReference], parameter.value, self.fmu
         setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
                   "Boolean": fmu.setBoolean, "String": fmu.setString}[variable.type]
@@ -178,6 +226,8 @@ class _Slave:
         if self.fmu is None:
             return
         fmu, self.fmu = self.fmu, None
+        if self.fatal:
+            return  # after fmi2Fatal the FMU may not be called again, not even to free it
         if self.initialized:
             try:
                 fmu.terminate()
@@ -201,7 +251,7 @@ def resolve_system(system, fmus_dir="fmus"):
         return candidate
     known = sorted(p.stem for p in Path(fmus_dir).glob("*.ssp")) if Path(fmus_dir).is_dir() else []
     listing = ", ".join(known) if known else f"none in {fmus_dir} (run 'auv-cosim build')"
-    raise SspError(f"unknown system {system!r}; known systems: {listing}")
+    raise UnknownSystem(f"unknown system {system!r}; known systems: {listing}")
 
 
 def _grid(structure, stop_time, step):
@@ -220,7 +270,11 @@ def _grid(structure, stop_time, step):
         raise SspError(f"stop time {stop!r} must be a finite number")
     if stop < start:
         raise SspError(f"stop time {stop!r} is before the start time {start!r}")
-    steps = int(math.floor((stop - start) / h * (1.0 + 1e-12) + 1e-9))
+    ratio = (stop - start) / h
+    if not ratio <= MAX_STEPS:  # also catches an overflow to inf
+        raise SspError(f"stop time {stop!r} s and communication step {h!r} s give {ratio:.3g} steps, more than the "
+                       f"{MAX_STEPS:.0e} the master runs (check the units of both)")
+    steps = int(math.floor(ratio * (1.0 + 1e-12) + 1e-9))
     return start, float(h), steps
 
 
@@ -280,6 +334,95 @@ class _Plan:
         return self.coupling == "gauss-seidel" and source < target
 
 
+class _TableRecorder:
+    """Keeps the results in a structured array: "time", then "<component>.<variable>".
+
+    select: None (every recorded column) or a function of the recorded names giving the ones to keep.
+    """
+
+    def __init__(self, names=None):
+        self.select = names
+        self.table = None
+        self.rows = 0
+
+    def open(self, names, columns, steps):
+        wanted = set(names) if self.select is None else self.select(names)
+        chosen = [k for k, name in enumerate(names) if name in wanted]
+        need = (steps + 1) * (len(chosen) + 1) * 8
+        available = _available_memory()
+        if available is not None and need > 0.8 * available:
+            raise SspError(f"{steps + 1} rows of {len(chosen) + 1} columns need {need / 2**30:.1f} GiB, more than the "
+                           f"{available / 2**30:.1f} GiB of memory available: record fewer outputs, or stream the "
+                           "results to a CSV file (auv-cosim run)")
+        self.table = np.empty(steps + 1, dtype=[("time", np.float64)] + [(names[k], np.float64) for k in chosen])
+        self.targets = [(self.table[names[k]], columns[k]) for k in chosen]
+
+    def write(self, first, times, values):
+        last = first + len(times)
+        self.table["time"][first:last] = times
+        for target, column in self.targets:
+            target[first:last] = values[:, column]
+        self.rows = last
+
+    def close(self):
+        pass
+
+    def abort(self):
+        self.table = None
+
+    def result(self):
+        return self.table[:self.rows]
+
+
+class _CsvRecorder:
+    """Streams the rows to a temporary file beside path; close() renames it into place.
+
+    The header is time, then <component>.<variable>; every value is written as the
+    shortest text that reads back to the same double.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.file = None
+        self.rows = 0
+
+    def open(self, names, columns, steps):
+        self.columns = columns
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".partial")
+        self.temporary = Path(temporary)
+        self.file = os.fdopen(handle, "w", newline="")
+        csv.writer(self.file, lineterminator="\n").writerow(["time", *names])
+
+    def write(self, first, times, values):
+        block = np.column_stack((times, values[:, self.columns])).tolist()
+        self.file.write("".join([",".join(map(repr, row)) + "\n" for row in block]))
+        self.rows = first + len(times)
+        self.last_time = float(times[-1])
+
+    def close(self):
+        self.file.flush()
+        os.fsync(self.file.fileno())
+        self.file.close()
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.temporary, 0o666 & ~umask)  # mkstemp's 0600 would hide the results from the group
+        os.replace(self.temporary, self.path)
+
+    def abort(self):
+        if self.file is not None:
+            self.file.close()
+            self.temporary.unlink(missing_ok=True)
+
+
+def _available_memory():
+    """Bytes of physical memory available now, or None where the system does not say."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_dir="fmus", outputs=None,
              progress=False):
     """Co-simulate an SSP system; returns a structured array with "time" then "<component>.<variable>".
@@ -287,37 +430,98 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
     system: path of an .ssp archive or a system name (resolved to <fmus_dir>/<name>.ssp).
     stop_time, step: override the DefaultExperiment stop time and the OSP step annotation.
     outputs: list of "<component>.<variable>" to record (default: every Real output).
+    A CosimError raised after the start carries the rows up to the failure as .partial.
     """
+    recorder = _TableRecorder()
+    try:
+        _simulate(system, [recorder], stop_time, step, coupling, fmus_dir, outputs, progress)
+    except CosimError as error:
+        if recorder.table is not None and recorder.rows:
+            error.partial = recorder.result()
+        raise
+    return recorder.result()
+
+
+def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-seidel", fmus_dir="fmus",
+                    outputs=None, progress=False, keep=None):
+    """Co-simulate an SSP system streaming the results to the CSV file at path.
+
+    The file appears only complete, or, when an FMU fails mid-run, with the rows up to
+    the failure (the CosimError then says so). keep: a function of the recorded names
+    giving the columns to return in memory too (for a plot); returns (rows written,
+    time of the last row, table of the kept columns or None).
+    """
+    recorders = [_CsvRecorder(path)]
+    if keep is not None:
+        recorders.append(_TableRecorder(keep))
+    try:
+        _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, progress)
+    except CosimError as error:
+        if recorders[0].rows:
+            kept = recorders[0].rows
+            raise CosimError(f"{error}; the {kept} rows up to t = {recorders[0].last_time!r} are in {path}") from None
+        raise
+    return recorders[0].rows, recorders[0].last_time, recorders[1].result() if keep is not None else None
+
+
+def _extract(structure, workdir):
+    """{FMU path in the archive: folder it was extracted to}, each FMU once."""
+    unzipped = {}
+    with zipfile.ZipFile(structure.path) as archive:
+        for component in structure.components:
+            if component.source not in unzipped:
+                target = workdir / f"fmu{len(unzipped)}"
+                try:
+                    with zipfile.ZipFile(io.BytesIO(archive.read(component.source))) as fmu:
+                        fmu.extractall(target)
+                except zipfile.BadZipFile:
+                    raise SspError(f"component {component.name!r}: {component.source} is not an FMU "
+                                   "(not a ZIP file)") from None
+                if not (target / "modelDescription.xml").is_file():
+                    raise SspError(f"component {component.name!r}: {component.source} has no modelDescription.xml")
+                unzipped[component.source] = target
+    return unzipped
+
+
+def _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, progress):
+    """Run the system, handing the rows to each recorder (open, write per chunk, close or abort)."""
     if coupling not in COUPLINGS:
         raise SspError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
     structure = read_ssp(resolve_system(system, fmus_dir))
     start, h, steps = _grid(structure, stop_time, step)
     workdir = Path(tempfile.mkdtemp(prefix="auvcosim_master_"))
     slaves = []
+    opened = []
+    written = 0
     log = _Log()
+
+    def emit(first, values):
+        nonlocal written
+        times = start + np.arange(first, first + len(values)) * h
+        for recorder in recorders:
+            try:
+                recorder.write(first, times, values)
+            except BaseException:
+                recorder.broken = True  # its file may hold part of a chunk: never renamed into place
+                raise
+        written = first + len(values)
+
     try:
-        unzipped = {}
-        with zipfile.ZipFile(structure.path) as archive:
-            for component in structure.components:
-                if component.source not in unzipped:
-                    target = workdir / f"fmu{len(unzipped)}"
-                    try:
-                        with zipfile.ZipFile(io.BytesIO(archive.read(component.source))) as fmu:
-                            fmu.extractall(target)
-                    except zipfile.BadZipFile:
-                        raise SspError(f"component {component.name!r}: {component.source} is not an FMU "
-                                       "(not a ZIP file)") from None
-                    if not (target / "modelDescription.xml").is_file():
-                        raise SspError(f"component {component.name!r}: {component.source} has no "
-                                       "modelDescription.xml")
-                    unzipped[component.source] = target
-                slaves.append(_Slave(component, unzipped[component.source], log))
+        unzipped = _extract(structure, workdir)
+        slaves = [_Slave(component, unzipped[component.source], log) for component in structure.components]
+        for slave in slaves:
+            slave.siblings = [other for other in slaves if other.source == slave.source]
+            slave.check_connectors()
+            for parameter in slave.component.parameters:
+                slave.variable(parameter.name, ("parameter",), f"parameter ({parameter.origin})")
         wanted = _outputs_wanted(slaves, outputs)
         plan = _Plan(structure, slaves, wanted, coupling)
-        for slave in slaves:
-            for parameter in slave.component.parameters:
-                slave.variable(parameter.name, ("parameter", "input"), f"parameter ({parameter.origin})")
-        data = np.empty((steps + 1, max(plan.width, 1)))
+        names = [f"{slaves[i].name}.{name}" for i, name in wanted]
+        columns = [plan.columns[entry] for entry in wanted]
+        for recorder in recorders:
+            recorder.open(names, columns, steps)
+            opened.append(recorder)
+        buffer = np.empty((CHUNK + 1, max(plan.width, 1)))
         stop = start + steps * h
         for slave in slaves:
             slave.instantiate(log.callbacks)
@@ -326,13 +530,26 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
             slave.initialized = True
             for parameter in slave.component.parameters:
                 slave.set_parameter(parameter)
-        _initialise(slaves, plan, data, start)
-        _run(slaves, plan, data, start, h, steps, progress)
+        _initialise(slaves, plan, buffer, start)
+        emit(0, buffer[:1])
+        _run(slaves, plan, buffer, start, h, steps, progress, emit)
+    except BaseException:
+        for recorder in opened:  # keep what was computed before an FMU failed or the user interrupted
+            if written and not getattr(recorder, "broken", False):
+                try:
+                    recorder.close()
+                    continue
+                except Exception:
+                    pass
+            recorder.abort()
+        raise
+    else:
+        for recorder in opened:
+            recorder.close()
     finally:
         for slave in slaves:
             slave.release()
         shutil.rmtree(workdir, ignore_errors=True)
-    return _table(slaves, plan, data, start, h, steps)
 
 
 def _initialise(slaves, plan, data, t0):
@@ -381,7 +598,7 @@ def _loop_library():
             continue
         run_steps = library.run_steps
         run_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
-                              ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p]
+                              ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p]
         run_steps.restype = ctypes.c_int
         _LOOP = run_steps
         return _LOOP
@@ -401,9 +618,9 @@ class _CSlave(ctypes.Structure):
                 ("out_index", ctypes.c_long)]
 
 
-def _c_stepper(slaves, plan, data, t0, h, run_steps):
-    """advance(n_first, n_last) running the steps in master_loop.c."""
-    width = data.shape[1]
+def _c_stepper(slaves, plan, buffer, t0, h, run_steps):
+    """advance(row0, n_first, n_last) running the steps in master_loop.c; None or the failure."""
+    width = buffer.shape[1]
     table = (_CSlave * len(slaves))()
     keep = []
     for i, slave in enumerate(slaves):
@@ -426,24 +643,21 @@ def _c_stepper(slaves, plan, data, t0, h, run_steps):
         entry.in_count = count
         entry.out_vrs, entry.out_count, entry.out_index = ctypes.addressof(outputs), len(names), first
     failure = (ctypes.c_long * 3)()
-    base = data.ctypes.data
+    base = buffer.ctypes.data
 
-    def advance(n_first, n_last):
-        status = run_steps(table, len(slaves), base, width, n_first, n_last, t0, h, failure)
-        if status:
-            n, i, call = failure
-            t = t0 + (n - 1) * h
-            slaves[i].fail(("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call], t + h if call == 2 else t, status)
+    def advance(row0, n_first, n_last):
+        status = run_steps(table, len(slaves), base, width, row0, n_first, n_last, t0, h, failure)
+        return (failure[0], failure[1], failure[2], status) if status else None
 
     advance.keep = (table, keep)
     return advance
 
 
-def _python_stepper(slaves, plan, data, t0, h):
-    """advance(n_first, n_last) in Python, when no C compiler is available."""
-    width = data.shape[1]
-    base = data.ctypes.data
-    flat = (ctypes.c_double * data.size).from_address(base)
+def _python_stepper(slaves, plan, buffer, t0, h):
+    """advance(row0, n_first, n_last) in Python, when no C compiler is available; None or the failure."""
+    width = buffer.shape[1]
+    base = buffer.ctypes.data
+    flat = (ctypes.c_double * buffer.size).from_address(base)
     keep = []
     work = []
     for i, slave in enumerate(slaves):
@@ -455,74 +669,71 @@ def _python_stepper(slaves, plan, data, t0, h):
         first, names = plan.blocks[i]
         out_vrs = (ctypes.c_uint * max(len(names), 1))(*[slave.variables[n].valueReference for n in names])
         keep += [stage, in_vrs, out_vrs]
-        work.append((slave, slave.handle, slave.set_real, slave.do_step, slave.get_real, ctypes.addressof(in_vrs),
+        work.append((i, slave.handle, slave.set_real, slave.do_step, slave.get_real, ctypes.addressof(in_vrs),
                      len(entries), stage, ctypes.addressof(stage), gather, ctypes.addressof(out_vrs), len(names),
                      first * 8))
     stride = width * 8
 
-    def advance(n_first, n_last):
+    def advance(row0, n_first, n_last):
         for n in range(n_first, n_last + 1):
             t = t0 + (n - 1) * h
-            row = base + n * stride
-            flat_row = n * width
-            for slave, c, set_real, do_step, get_real, in_vrs, in_count, stage, stage_address, gather, out_vrs, \
+            row = base + (n - row0) * stride
+            flat_row = (n - row0) * width
+            for i, c, set_real, do_step, get_real, in_vrs, in_count, stage, stage_address, gather, out_vrs, \
                     out_count, out_offset in work:
                 if in_count:
                     for k, index, factor, offset in gather:
                         stage[k] = flat[flat_row + index] * factor + offset
                     status = set_real(c, in_vrs, in_count, stage_address)
                     if status > 1:
-                        slave.fail("fmi2SetReal", t, status)
+                        return n, i, 0, status
                 status = do_step(c, t, h, 1)
                 if status > 1:
-                    slave.fail("fmi2DoStep", t, status)
+                    return n, i, 1, status
                 if out_count:
                     status = get_real(c, out_vrs, out_count, row + out_offset)
                     if status > 1:
-                        slave.fail("fmi2GetReal", t + h, status)
+                        return n, i, 2, status
+        return None
 
     advance.keep = keep
     return advance
 
 
-def _run(slaves, plan, data, t0, h, steps, progress):
-    """The stepping loop: one SetReal, DoStep and GetReal per component per step."""
+def _run(slaves, plan, buffer, t0, h, steps, progress, emit):
+    """The stepping loop, CHUNK steps per buffer fill; emit(first row, rows) after each chunk.
+
+    buffer row 0 holds the last row of the previous chunk (the inputs of the first
+    step); a failure emits the complete rows before it, then raises CosimError.
+    """
     run_steps = _loop_library()
     if run_steps is not None:
-        advance = _c_stepper(slaves, plan, data, t0, h, run_steps)
+        advance = _c_stepper(slaves, plan, buffer, t0, h, run_steps)
     else:
-        advance = _python_stepper(slaves, plan, data, t0, h)
-    if not progress or steps == 0:
-        for n_first in range(1, steps + 1, PROGRESS_CHUNK):
-            advance(n_first, min(steps, n_first + PROGRESS_CHUNK - 1))
-        return
-    from tqdm import tqdm
+        advance = _python_stepper(slaves, plan, buffer, t0, h)
+    bar = None
+    if progress and steps:
+        from tqdm import tqdm
 
-    with tqdm(total=steps, unit="step", file=sys.stderr, disable=not sys.stderr.isatty(), delay=1.0,
-              leave=False) as bar:
-        for n_first in range(1, steps + 1, PROGRESS_CHUNK):
-            n_last = min(steps, n_first + PROGRESS_CHUNK - 1)
-            advance(n_first, n_last)
-            bar.update(n_last - n_first + 1)
-
-
-def _table(slaves, plan, data, t0, h, steps):
-    names = [f"{slaves[i].name}.{name}" for i, name in plan.wanted]
-    table = np.empty(steps + 1, dtype=[("time", np.float64)] + [(name, np.float64) for name in names])
-    table["time"] = t0 + np.arange(steps + 1) * h
-    for (i, name), label in zip(plan.wanted, names):
-        table[label] = data[:, plan.columns[(i, name)]]
-    return table
-
-
-def write_csv(table, path):
-    """CSV with a header line: time, then <component>.<variable>; full double precision."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    names = table.dtype.names
-    columns = np.column_stack([table[name] for name in names])
-    np.savetxt(path, columns, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-    return path
+        bar = tqdm(total=steps, unit="step", file=sys.stderr, disable=not sys.stderr.isatty(), delay=1.0,
+                   leave=False)
+    try:
+        for n_first in range(1, steps + 1, CHUNK):
+            n_last = min(steps, n_first + CHUNK - 1)
+            failure = advance(n_first - 1, n_first, n_last)
+            done = n_last if failure is None else failure[0] - 1
+            if done >= n_first:
+                emit(n_first, buffer[1:done - n_first + 2])
+            if failure is not None:
+                n, i, call, status = failure
+                t = t0 + (n - 1) * h
+                slaves[i].fail(("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call], t + h if call == 2 else t, status)
+            buffer[0] = buffer[n_last - n_first + 1]
+            if bar is not None:
+                bar.update(n_last - n_first + 1)
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 PLOTS = {
@@ -543,20 +754,31 @@ PLOTS = {
 }
 
 
+def plot_panels(names):
+    """[(axis label, [(column, legend)])] of the plot: the AUV or benchmark layout when its columns are among
+    names, else every output of the first component."""
+    present = set(names)
+    panels = next((panels for panels in PLOTS.values()
+                   if all(column in present for _, lines in panels for column, _ in lines)), None)
+    if panels is None:
+        first = names[0].split(".")[0] if names else None
+        panels = [(f"{first} outputs", [(n, n.split(".", 1)[1]) for n in names if n.split(".")[0] == first])]
+    return panels
+
+
+def plot_columns(names):
+    """The columns plot() draws, of the recorded names."""
+    return {column for _, lines in plot_panels(names) for column, _ in lines}
+
+
 def plot(table, path, title):
-    """PNG of the main signals: AUV or benchmark layout when its columns exist, else the first component."""
+    """PNG of the main signals (see plot_panels)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = set(table.dtype.names)
-    panels = next((panels for panels in PLOTS.values()
-                   if all(column in names for _, lines in panels for column, _ in lines)), None)
-    if panels is None:
-        first = table.dtype.names[1].split(".")[0] if len(table.dtype.names) > 1 else None
-        panels = [(f"{first} outputs", [(n, n.split(".", 1)[1]) for n in table.dtype.names[1:]
-                                        if n.split(".")[0] == first])]
+    panels = plot_panels(list(table.dtype.names[1:]))
     rows = (len(panels) + 1) // 2
     columns = 1 if len(panels) == 1 else 2
     figure, axes = plt.subplots(rows, columns, figsize=(6 * columns, 2.6 * rows), squeeze=False, sharex=True)
@@ -581,17 +803,17 @@ def plot(table, path, title):
 
 
 def run_cli(args):
-    """`auv-cosim run`: simulate, write the CSV (and the PNG), print a one-line summary."""
+    """`auv-cosim run`: stream the results to the CSV (and draw the PNG), print a one-line summary."""
     path = resolve_system(args.system, args.fmus)
     name = path.stem
+    out = args.out or Path("results") / f"{name}.csv"
     began = time.perf_counter()
-    table = simulate(path, stop_time=args.stop_time, step=args.step, coupling=args.coupling,
-                     fmus_dir=args.fmus, progress=True)
+    rows, last_time, table = simulate_to_csv(path, out, stop_time=args.stop_time, step=args.step, coupling=args.coupling,
+                                  fmus_dir=args.fmus, progress=True, keep=plot_columns if args.plot else None)
     wall = time.perf_counter() - began
-    out = write_csv(table, args.out or Path("results") / f"{name}.csv")
     written = [str(out)]
     if args.plot:
         written.append(str(plot(table, args.plot, f"{name} ({args.coupling})")))
-    steps = len(table) - 1
-    print(f"{name}: {steps} steps ({args.coupling}) to t = {table['time'][-1]:g} s in {wall:.2f} s wall; "
+    steps = rows - 1
+    print(f"{name}: {steps} steps ({args.coupling}) to t = {last_time:g} s in {wall:.2f} s wall; "
           f"wrote {', '.join(written)}")

@@ -28,14 +28,15 @@ typedef struct {
     long out_index;           /* first column of the component's outputs */
 } slave;
 
-/* Steps n_first..n_last; 0 when all calls succeeded, else the failing status with
- * failure[0] = step n, failure[1] = component index, failure[2] = call (0 set, 1 step, 2 get). */
-int run_steps(const slave *slaves, int count, double *data, long width, long n_first, long n_last,
+/* Steps n_first..n_last into a buffer whose first row holds step row0 (row0 < n_first);
+ * 0 when all calls succeeded, else the failing status with failure[0] = step n,
+ * failure[1] = component index, failure[2] = call (0 set, 1 step, 2 get). */
+int run_steps(const slave *slaves, int count, double *data, long width, long row0, long n_first, long n_last,
               double t0, double h, long *failure)
 {
     for (long n = n_first; n <= n_last; n++) {
         double t = t0 + (double)(n - 1) * h;
-        double *row = data + n * width;
+        double *row = data + (n - row0) * width;
         for (int i = 0; i < count; i++) {
             const slave *s = &slaves[i];
             int status;
