@@ -1,8 +1,41 @@
-"""The ``auv-cosim`` command: build, list, run, report."""
+"""The ``auv-cosim`` command: build, list, run, report.
+
+Exit codes: 0 done; 1 a run or build failed (an FMU reported an error, ...);
+2 bad input: a command-line error (with the usage) or a malformed system file;
+130 interrupted.
+"""
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
+
+
+def _number(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _positive(text):
+    value = _number(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    return value
+
+
+def _count(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
 
 
 def _build(args):
@@ -44,8 +77,8 @@ def parser():
     listing.set_defaults(handler=_list)
     run = commands.add_parser("run", help="co-simulate an .ssp archive or a system by name")
     run.add_argument("system", help="path of an .ssp file, or the name of a system (see 'list')")
-    run.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's DefaultExperiment)")
-    run.add_argument("--step", type=float, help="communication step [s] (default: the system's step annotation)")
+    run.add_argument("--stop-time", type=_number, help="stop time [s] (default: the system's DefaultExperiment)")
+    run.add_argument("--step", type=_positive, help="communication step [s] (default: the system's step annotation)")
     run.add_argument("--out", type=Path, help="results CSV (default: results/<system>.csv)")
     run.add_argument("--plot", type=Path, help="also write a PNG of the main signals")
     run.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
@@ -55,26 +88,37 @@ def parser():
     report = commands.add_parser("report", help="re-run the paper's simulations; figures, metrics, verdicts")
     report.add_argument("--out", type=Path, default=Path("report"), help="output folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse version in under a minute")
-    report.add_argument("--jobs", type=int, help="parallel processes (default: number of cores)")
+    report.add_argument("--jobs", type=_count, help="parallel processes (default: number of cores)")
     report.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
     report.add_argument("--readme", type=Path, help="also rewrite the lines between <!-- report:begin --> and "
                         "<!-- report:end --> of this markdown file (summary figure linked relative to it)")
     report.set_defaults(handler=_report)
+    main.subcommands = {"build": build, "list": listing, "run": run, "report": report}
     return main
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
+    from ssp.master import UnknownSystem
+    from ssp.ssd_reader import SspError
+
+    commands = parser()
+    args = commands.parse_args(argv)
     try:
         args.handler(args)
     except KeyboardInterrupt:
         print("auv-cosim: interrupted", file=sys.stderr)
         return 130
+    except UnknownSystem as error:  # a command-line error: the usage, then the message
+        if os.environ.get("AUV_COSIM_TRACEBACK"):
+            raise
+        commands.subcommands[args.command].print_usage(sys.stderr)
+        print(f"auv-cosim {args.command}: error: {error}", file=sys.stderr)
+        return 2
     except Exception as error:  # one line, never a traceback, for any failure the user can fix
         if os.environ.get("AUV_COSIM_TRACEBACK"):
             raise
         print(f"auv-cosim {args.command}: {error}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(error, SspError) else 1
     return 0
 
 

@@ -442,7 +442,7 @@ ERRORS = [
     ("unknown connector", lambda p, f: corrupt(p, f, ('startConnector="d_y"', 'startConnector="d_q"')), {},
      "component 'current' has no connector 'd_q'"),
     ("connector not in FMU", lambda p, f: corrupt(p, f, ('"d_y"', '"flow"')), {},
-     "component 'current' (OceanCurrent.fmu): connection current.flow -> plant.d: start 'flow' is not a variable"),
+     "component 'current' (OceanCurrent.fmu): connector 'flow' is not a variable of the FMU"),
     ("unknown parameter", lambda p, f: corrupt(p, f, ('name="x1_0"', 'name="x9_0"')), {},
      "'x9_0' is not a variable of the FMU"),
     ("wrong type", lambda p, f: corrupt(p, f, ('<ssv:String value="slow"/>', '<ssv:Integer value="3"/>')), {},
@@ -508,10 +508,11 @@ def test_cli_run_writes_csv_and_plot_and_reports_errors_in_one_line(fmu_dir, tmp
     reference = simulate("benchmark-fast-sta", stop_time=0.2, fmus_dir=fmu_dir)
     assert all(np.array_equal(table[n], reference[n]) for n in reference.dtype.names)  # %.17g round-trips
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
-    code = cli.main(["run", "benchmark-fast-sta", "--fmus", str(fmu_dir), "--step", "-1"])
+    code = cli.main(["run", "benchmark-fast-sta", "--fmus", str(fmu_dir), "--stop-time", "1e6", "--step", "1e-4"])
     captured = capsys.readouterr()
-    assert code == 1 and captured.err.count("\n") == 1
-    assert captured.err.startswith("auv-cosim run: communication step -1.0 must be a positive")
+    assert code == 2 and captured.err.count("\n") == 1
+    assert captured.err.startswith("auv-cosim run: stop time 1000000.0 s and communication step 0.0001 s give 1e+10 "
+                                   "steps, more than the 1e+09")
 
 
 # -- full horizons ---------------------------------------------------------------------------------
