@@ -12,9 +12,10 @@
  * on; warnings and errors always do.
  *
  * Neither library is ever unloaded (this one is linked with -z nodelete, the
- * other opened with RTLD_NODELETE): unloading a pythonfmu library while the
- * interpreter lives on corrupts the heap (glibc aborts at process exit), and
- * importers such as fmpy dlclose an FMU's binary when it is freed.
+ * other opened with RTLD_NODELETE): importers such as fmpy dlclose an FMU's
+ * binary when it is freed, and unloading pythonfmu's library runs the
+ * use-after-free described at register_python_finalizer; the exit handler
+ * registered there must also stay valid until the process ends.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -75,6 +76,18 @@ static struct {
 static char load_error[8448];
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 
+/* pythonfmu's library keeps its interpreter state in a static shared_ptr and resets it
+ * again from a destructor (finalizePythonInterpreter) that runs in _dl_fini, after exit()
+ * has already run the shared_ptr's own destructor: a write into freed memory at every
+ * process exit, which corrupts the heap and makes glibc abort at random. Resetting it
+ * from an exit handler registered after the library was loaded runs before that
+ * destructor; both later calls then find it empty. */
+static void register_python_finalizer(void *library)
+{
+    void (*finalize)(void) = (void (*)(void))dlsym(library, "finalizePythonInterpreter");
+    if (finalize != NULL) atexit(finalize);
+}
+
 static void load_inner(void)
 {
     Dl_info info;
@@ -92,6 +105,7 @@ static void load_inner(void)
         snprintf(load_error, sizeof load_error, "status shim: cannot load %s: %s", path, dlerror());
         return;
     }
+    register_python_finalizer(inner.library);
 #define BIND(name) inner.name = (fmi2##name##TYPE *)dlsym(inner.library, "fmi2" #name)
     BIND(GetTypesPlatform); BIND(GetVersion); BIND(SetDebugLogging); BIND(Instantiate);
     BIND(FreeInstance); BIND(SetupExperiment); BIND(EnterInitializationMode);

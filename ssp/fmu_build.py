@@ -117,11 +117,11 @@ def _complete_model_description(xml_bytes):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def _finish(fmu_path, shim):
-    """Rewrite the FMU archive with units and the status shim as its Linux binary."""
+def complete_fmu(fmu_path, shim):
+    """Rewrite a pythonfmu FMU archive with units and the status shim as its Linux binary."""
     with zipfile.ZipFile(fmu_path) as archive:
         entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
-    identifier = fmu_path.stem
+        identifier = ET.fromstring(archive.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
     linux_binary = f"binaries/linux64/{identifier}.so"
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as archive:
         for info, data in entries:
@@ -157,7 +157,7 @@ def build_fmu(fmu, destination, shim):
             while str(temp) in sys.path:
                 sys.path.remove(str(temp))
             importlib.invalidate_caches()
-    _finish(fmu_path, shim)
+    complete_fmu(fmu_path, shim)
     return fmu_path
 
 

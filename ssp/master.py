@@ -102,6 +102,27 @@ class CosimError(RuntimeError):
     partial = None
 
 
+_EXIT_GUARDED = set()  # paths of FMU binaries whose pythonfmu finaliser runs from an exit handler
+
+
+def _guard_pythonfmu_exit(fmu):
+    """For a pythonfmu FMU built without the project's status shim: reset pythonfmu's interpreter state
+    from an exit handler, before the destructor that otherwise writes into freed memory at process exit
+    (see ssp/fmi2_status_shim.c); the library is pinned so that the handler stays valid."""
+    try:
+        finalize = fmu.dll.finalizePythonInterpreter
+    except AttributeError:
+        return  # not pythonfmu's library (the project's FMUs do this in their shim)
+    path = fmu.dll._name
+    if path in _EXIT_GUARDED:
+        return
+    ctypes.CDLL(path, mode=os.RTLD_NOW | os.RTLD_NODELETE)
+    libc = ctypes.CDLL(None)
+    libc.__cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    libc.__cxa_atexit(ctypes.cast(finalize, ctypes.c_void_p), None, None)
+    _EXIT_GUARDED.add(path)
+
+
 def _raw(fmu, name, prototype):
     return prototype(ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value)
 
@@ -206,6 +227,7 @@ class _Slave:
         md = self.md
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        _guard_pythonfmu_exit(self.fmu)
         self.call("fmi2Instantiate", self.fmu.instantiate, False, callbacks, False)
         self.handle = self.fmu.component
         self.set_real = _raw(self.fmu, "fmi2SetReal", _c_status_call)
