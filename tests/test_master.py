@@ -432,6 +432,7 @@ def corrupt(tmp_path, fmu_dir, replace=None, name="bad.ssp", **kwargs):
     return write_ssp(tmp_path / name, text.replace(*replace), ["ThirdOrderPlant", "OceanCurrent", "UdeSmc"], fmu_dir)
 
 
+CURRENT_CONNECTOR = '<ssd:Connector name="d_y" kind="output"><ssc:Real/></ssd:Connector>'
 ERRORS = [
     ("missing file", lambda p, f: p / "nowhere.ssp", {}, "nowhere.ssp: no such file"),
     ("not a zip", lambda p, f: (p / "text.ssp").write_text("hello") and p / "text.ssp", {}, "not a ZIP file"),
@@ -454,6 +455,26 @@ ERRORS = [
     ("infinite factor", lambda p, f: corrupt(p, f, ('endConnector="d">', 'endConnector="d"><ssc:LinearTransformation '
                                                                           'factor="INF" offset="0"/>')), {},
      "factor = 'INF' is not a finite number"),
+    ("connector kind not the FMU's", lambda p, f: corrupt(p, f, (CURRENT_CONNECTOR, CURRENT_CONNECTOR +
+                                                                 '<ssd:Connector name="omega_y" kind="input">'
+                                                                 '<ssc:Real/></ssd:Connector>')), {},
+     "component 'current' (OceanCurrent.fmu): connector 'omega_y' is declared input but the FMU's variable has "
+     "causality parameter"),
+    ("connector type not the FMU's", lambda p, f: corrupt(p, f, (CURRENT_CONNECTOR, CURRENT_CONNECTOR +
+                                                                 '<ssd:Connector name="profile_y" kind="parameter">'
+                                                                 '<ssc:Real/></ssd:Connector>')), {},
+     "connector 'profile_y' is declared Real but the FMU's variable is String"),
+    ("inout connector", lambda p, f: corrupt(p, f, (CURRENT_CONNECTOR, CURRENT_CONNECTOR +
+                                                    '<ssd:Connector name="d_z" kind="inout"><ssc:Real/>'
+                                                    '</ssd:Connector>')), {},
+     "connector 'd_z' has kind 'inout'; supported: input, output, parameter, calculatedParameter"),
+    ("binding to an input", lambda p, f: corrupt(p, f, ('name="x1_0"', 'name="u"')), {},
+     "component 'plant' (ThirdOrderPlant.fmu): parameter (component 'plant' inline parameter set) 'u' has "
+     "causality input, expected parameter"),
+    ("too many steps", lambda p, f: corrupt(p, f), {"stop_time": 1e7, "step": 1e-4},
+     "give 1e+11 steps, more than the 1e+09 the master runs"),
+    ("more rows than memory", lambda p, f: corrupt(p, f), {"stop_time": 1e5, "step": 1e-4},
+     "1000000001 rows of 12 columns need 89.4 GiB, more than the"),  # time, 4 plant, 2 current, 5 controller
     ("zero step", lambda p, f: corrupt(p, f), {"step": 0.0}, "communication step 0.0 must be a positive"),
     ("negative step", lambda p, f: corrupt(p, f), {"step": -1e-3}, "communication step -0.001 must be a positive"),
     ("nan step", lambda p, f: corrupt(p, f), {"step": math.nan}, "communication step nan must be a positive"),
