@@ -56,7 +56,6 @@ functions.
 import csv
 import ctypes
 import hashlib
-import io
 import math
 import os
 import re
@@ -65,7 +64,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +71,7 @@ from fmpy import read_model_description
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 
+from ssp.archive import extract_fmu, open_archive
 from ssp.ssd_reader import SspError, read_ssp
 
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -487,21 +486,13 @@ def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-sei
 
 
 def _extract(structure, workdir):
-    """{FMU path in the archive: folder it was extracted to}, each FMU once."""
+    """{FMU path in the archive: folder it was extracted to}, each FMU once, through ssp.archive's checks."""
     unzipped = {}
-    with zipfile.ZipFile(structure.path) as archive:
+    with open_archive(structure.path, structure.path.name) as archive:
         for component in structure.components:
             if component.source not in unzipped:
-                target = workdir / f"fmu{len(unzipped)}"
-                try:
-                    with zipfile.ZipFile(io.BytesIO(archive.read(component.source))) as fmu:
-                        fmu.extractall(target)
-                except zipfile.BadZipFile:
-                    raise SspError(f"component {component.name!r}: {component.source} is not an FMU "
-                                   "(not a ZIP file)") from None
-                if not (target / "modelDescription.xml").is_file():
-                    raise SspError(f"component {component.name!r}: {component.source} has no modelDescription.xml")
-                unzipped[component.source] = target
+                unzipped[component.source] = extract_fmu(archive, component.source, workdir / f"fmu{len(unzipped)}",
+                                                         structure.path.name)
     return unzipped
 
 

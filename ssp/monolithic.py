@@ -15,13 +15,13 @@ import io
 import zipfile
 
 import numpy as np
-from lxml import etree
 
 from controller_fmu.laws import SignDo, SlidingModeController, Sta, Ude
 from plant_fmu.auv import auv_planes, steering_matrices
 from plant_fmu.current import current_profile
 from plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
 from plant_fmu.third_order import third_order_plant
+from ssp.archive import open_archive, read_xml
 from ssp.master import COUPLINGS, _grid, resolve_system
 from ssp.ssd_reader import SspError, read_ssp
 
@@ -30,8 +30,8 @@ _CASTS = {"Real": float, "Integer": int, "Boolean": lambda text: text in ("true"
 
 def model_description_defaults(archive, source):
     """(modelName, {parameter: start}, {input: start}) of the FMU stored at source in the archive."""
-    with zipfile.ZipFile(io.BytesIO(archive.read(source))) as fmu:
-        root = etree.fromstring(fmu.read("modelDescription.xml"))
+    with open_archive(io.BytesIO(archive.read(source)), source) as fmu:
+        root = read_xml(fmu, "modelDescription.xml", source)
     parameters, inputs = {}, {}
     for variable in root.iter("ScalarVariable"):
         kind = next(iter(variable))

@@ -16,7 +16,8 @@ Supported subset (anything else is refused with a message naming it):
 fmpy's own reader (fmpy.ssp.ssd) looks for ``ssd:LinearTransformation``
 although SSP 1.0 puts it in the ``ssc`` namespace, so this module parses the
 SSD with lxml itself; it validates against the SSP 1.0 schemas bundled with
-fmpy.
+fmpy.  The archive and its XML are read through ssp.archive, which refuses
+hostile entries, ZIP bombs, oversized XML and DTDs/entities.
 """
 import math
 import zipfile
@@ -24,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from lxml import etree
+
+from ssp.archive import SspError, checked_entries, open_archive, read_xml
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -34,10 +37,6 @@ OSP_ANNOTATION = "com.opensimulationplatform"  # the namespace URI of osp: is ma
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 SSD_NAME = "SystemStructure.ssd"
-
-
-class SspError(ValueError):
-    """A malformed or unsupported system; the message names the offending part."""
 
 
 @dataclass(frozen=True)
@@ -100,15 +99,12 @@ def _schema(name):
     return etree.XMLSchema(file=str(Path(fmpy.ssp.__file__).parent / "schema" / name))
 
 
-def _parse(data, label, schema_name):
-    try:
-        root = etree.fromstring(data)
-    except etree.XMLSyntaxError as error:
-        raise SspError(f"{label} is not well-formed XML: {error}") from None
+def _parse(archive, name, label, schema_name):
+    root = read_xml(archive, name, label)
     schema = _schema(schema_name)
     if not schema.validate(root):
         entry = schema.error_log[0]
-        raise SspError(f"{label} is not valid SSP 1.0 (line {entry.line}): {entry.message}")
+        raise SspError(f"{label}: {name} is not valid SSP 1.0 (line {entry.line}): {entry.message}")
     return root
 
 
@@ -187,7 +183,7 @@ def _bindings(element, archive, label, where):
         source = binding.get("source")
         if source is not None:
             path = _resolve("", source, f"{where} parameter binding", archive, label)
-            root = _parse(archive.read(path), f"{label}: {path}", "SystemStructureParameterValues.xsd")
+            root = _parse(archive, path, label, "SystemStructureParameterValues.xsd")
             origin = path
             sets = [root]
         else:
@@ -230,10 +226,11 @@ def read_ssp(path):
         raise SspError(f"{path}: no such file")
     if not zipfile.is_zipfile(path):
         raise SspError(f"{path}: not an SSP archive (not a ZIP file)")
-    with zipfile.ZipFile(path) as archive:
+    with open_archive(path, label) as archive:
+        checked_entries(archive, label)
         if SSD_NAME not in archive.namelist():
             raise SspError(f"{path}: no {SSD_NAME} at the root of the archive")
-        root = _parse(archive.read(SSD_NAME), f"{label}: {SSD_NAME}", "SystemStructureDescription.xsd")
+        root = _parse(archive, SSD_NAME, label, "SystemStructureDescription.xsd")
         system = root.find("ssd:System", NS)
         if system.find("ssd:Elements/ssd:System", NS) is not None:
             raise SspError(f"{label}: nested systems are not supported (flatten the system)")

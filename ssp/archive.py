@@ -1,0 +1,212 @@
+"""Safe reading of the ZIP archives of a system (.ssp, and the .fmu files inside) and of their XML.
+
+Before anything is read from an archive every entry is checked: its path must stay inside
+the extraction folder (no absolute path, drive letter, backslash or '..' component), it must
+be a plain file or folder (no symbolic link or device), appear once, not be encrypted and use
+a compression method zipfile reads; the declared sizes must stay below MAX_UNPACKED and,
+for archives unpacking to more than RATIO_FROM, below MAX_RATIO times the packed size.
+zipfile never returns more than an entry's declared size, so the declared sizes bound the
+memory and disk used.  Our own archives unpack to at most 1.3 MiB at a ratio of at most 3.1
+(an FMU; a whole .ssp is 1.05) and their largest XML file is 30 KiB.
+
+XML is parsed without DTD loading, entity substitution or network access, and a document
+with a DOCTYPE is refused outright: SSP and FMI files have none, and a DTD is how external
+entities and entity expansion ("billion laughs") get in.  Every error is an SspError whose
+one-line message names the archive, the entry and the problem.
+"""
+import lzma
+import re
+import shutil
+import stat
+import tempfile
+import zipfile
+import zlib
+from pathlib import Path
+
+from lxml import etree
+
+MiB = 2**20
+MAX_UNPACKED = 1024 * MiB  # declared total size of the entries of one archive
+MAX_RATIO = 100  # most declared total size per packed byte ...
+RATIO_FROM = 8 * MiB  # ... of an archive unpacking to more than this
+MAX_XML = 16 * MiB  # an SSD or SSV file read into memory; the prolog of a modelDescription.xml
+MODEL_DESCRIPTION = "modelDescription.xml"
+SAFE_XML = dict(resolve_entities=False, no_network=True, load_dtd=False)
+READABLE_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA)
+ENCRYPTED_FLAG = 0x1
+_CHUNK = 64 * 1024
+_DRIVE = re.compile(r"[A-Za-z]:")
+_UNREADABLE = (zipfile.BadZipFile, zlib.error, lzma.LZMAError, EOFError, OSError)
+_UNITS = ((2**30, "GiB"), (2**20, "MiB"), (2**10, "KiB"))
+
+
+class SspError(ValueError):
+    """A malformed, hostile or unsupported system; the message names the offending file and part."""
+
+
+def _size(count):
+    for scale, unit in _UNITS:
+        if count >= scale:
+            return f"{count / scale:.1f} {unit}"
+    return f"{count} B"
+
+
+def _one_line(error):
+    return " ".join(str(error).split())
+
+
+def _entry_parts(info, what):
+    """Path components of one entry below the extraction folder; SspError for a hostile entry."""
+    name = info.filename
+    components = name.split("/")
+    for leaves, reason in ((name.startswith("/"), "absolute path"), (_DRIVE.match(name), "drive letter"),
+                           ("\\" in name, "backslash"), (".." in components, "'..' component")):
+        if leaves:
+            raise SspError(f"{what}: entry {name!r} would leave the extraction folder ({reason})")
+    mode = info.external_attr >> 16
+    if stat.S_ISLNK(mode):
+        raise SspError(f"{what}: entry {name!r} is a symbolic link")
+    if stat.S_IFMT(mode) not in (0, stat.S_IFREG, stat.S_IFDIR):
+        raise SspError(f"{what}: entry {name!r} is not a plain file or folder (mode {mode:#o})")
+    if info.flag_bits & ENCRYPTED_FLAG:
+        raise SspError(f"{what}: entry {name!r} is encrypted")
+    if info.compress_type not in READABLE_METHODS:
+        raise SspError(f"{what}: entry {name!r} uses compression method {info.compress_type}, "
+                       "which cannot be read")
+    return tuple(part for part in components if part not in ("", "."))
+
+
+def _check_sizes(unpacked, packed, what):
+    if unpacked > MAX_UNPACKED:
+        raise SspError(f"{what}: unpacks to {_size(unpacked)}, more than the {_size(MAX_UNPACKED)} allowed")
+    if unpacked > RATIO_FROM and unpacked > MAX_RATIO * packed:
+        raise SspError(f"{what}: unpacks to {_size(unpacked)} from {_size(packed)}, more than {MAX_RATIO} "
+                       "times its packed size (a ZIP bomb?)")
+
+
+def checked_entries(archive, what):
+    """[(ZipInfo, path components)] of every entry of archive; SspError if the archive is hostile.
+
+    what names the archive in messages, e.g. "bench.ssp" or "bench.ssp: resources/Plant.fmu".
+    """
+    entries, seen = [], set()
+    for info in archive.infolist():
+        parts = _entry_parts(info, what)
+        path = "/".join(parts)
+        if path in seen:
+            raise SspError(f"{what}: entry {info.filename!r} appears twice")
+        seen.add(path)
+        entries.append((info, parts))
+    _check_sizes(sum(info.file_size for info in archive.infolist()),
+                 sum(info.compress_size for info in archive.infolist()), what)
+    return entries
+
+
+def open_archive(source, what):
+    """zipfile.ZipFile of source (a path or a binary file); SspError if its directory cannot be read."""
+    try:
+        return zipfile.ZipFile(source)
+    except (zipfile.BadZipFile, ValueError, OSError) as error:
+        raise SspError(f"{what}: corrupt ZIP file ({_one_line(error)})") from None
+
+
+def _refuse_doctype(element, what):
+    docinfo = element.getroottree().docinfo
+    if docinfo.doctype or docinfo.internalDTD is not None:
+        raise SspError(f"{what} has a document type declaration (<!DOCTYPE ...>); "
+                       "DTDs and entities are not allowed")
+
+
+def parse_xml(data, what):
+    """Root element of the XML document data (bytes); SspError if malformed or if it has a DOCTYPE."""
+    try:
+        root = etree.fromstring(data, etree.XMLParser(**SAFE_XML))
+    except etree.XMLSyntaxError as error:
+        raise SspError(f"{what} is not well-formed XML: {_one_line(error)}") from None
+    _refuse_doctype(root, what)
+    return root
+
+
+def read_xml(archive, name, label):
+    """Root element of the XML entry name of a checked archive named label; at most MAX_XML bytes are read."""
+    what = f"{label}: {name}"
+    info = archive.getinfo(name)
+    if info.file_size > MAX_XML:
+        raise SspError(f"{what} is {_size(info.file_size)}, more than the {_size(MAX_XML)} allowed for an XML file")
+    try:
+        data = archive.read(info)
+    except _UNREADABLE as error:
+        raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
+    return parse_xml(data, what)
+
+
+def _check_model_description(fmu, what):
+    """Parse modelDescription.xml up to its root start tag, which follows any DOCTYPE, and refuse a DOCTYPE."""
+    what = f"{what}: {MODEL_DESCRIPTION}"
+    parser = etree.XMLPullParser(events=("start",), **SAFE_XML)
+    fed = 0
+    try:
+        with fmu.open(MODEL_DESCRIPTION) as stream:
+            while chunk := stream.read(_CHUNK):
+                parser.feed(chunk)
+                for _, root in parser.read_events():
+                    _refuse_doctype(root, what)
+                    return
+                fed += len(chunk)
+                if fed > MAX_XML:
+                    raise SspError(f"{what} has no root element in its first {_size(MAX_XML)}")
+        _refuse_doctype(parser.close(), what)
+    except etree.XMLSyntaxError as error:
+        raise SspError(f"{what} is not well-formed XML: {_one_line(error)}") from None
+    except _UNREADABLE as error:
+        raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
+
+
+def _extract(fmu, entries, target, what):
+    for info, parts in entries:
+        path = target.joinpath(*parts)
+        try:
+            if info.is_dir():
+                path.mkdir(parents=True, exist_ok=True)
+            else:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with fmu.open(info) as stream, open(path, "xb") as out:
+                    shutil.copyfileobj(stream, out)
+        except _UNREADABLE as error:
+            raise SspError(f"{what}: entry {info.filename!r} cannot be extracted: {_one_line(error)}") from None
+
+
+def extract_fmu(archive: zipfile.ZipFile, member: str, target: Path, label: str) -> Path:
+    """Extract the FMU stored as member of archive into the new folder target; returns target.
+
+    The FMU is checked like any archive (checked_entries), and its modelDescription.xml must
+    have no DOCTYPE, since fmpy parses it with entity substitution on.  label names archive
+    in messages, which read "<label>: <member>...: <problem>".  On error target is removed.
+    """
+    what = f"{label}: {member}"
+    target = Path(target)
+    try:
+        info = archive.getinfo(member)
+    except KeyError:
+        raise SspError(f"{what}: no such entry in the archive") from None
+    _check_sizes(info.file_size, info.compress_size, what)
+    with tempfile.TemporaryFile() as copy:
+        try:
+            with archive.open(info) as stream:
+                shutil.copyfileobj(stream, copy)
+        except _UNREADABLE as error:
+            raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
+        if not zipfile.is_zipfile(copy):
+            raise SspError(f"{what} is not an FMU (not a ZIP file)")
+        with open_archive(copy, what) as fmu:
+            entries = checked_entries(fmu, what)
+            if MODEL_DESCRIPTION not in fmu.namelist():
+                raise SspError(f"{what} has no {MODEL_DESCRIPTION}")
+            _check_model_description(fmu, what)
+            target.mkdir(parents=True)
+            try:
+                _extract(fmu, entries, target, what)
+            except BaseException:
+                shutil.rmtree(target, ignore_errors=True)
+                raise
+    return target
