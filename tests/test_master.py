@@ -370,15 +370,20 @@ class ScalarLagPlant(Fmi2Slave):
 '''
 
 
+def build_plain_pythonfmu(folder, module, source, name):
+    """folder/<name>.fmu built by pythonfmu alone (its own binary) from the slave source, as module <module>."""
+    from pythonfmu import FmuBuilder
+
+    script = folder / f"{module}.py"
+    script.write_text(textwrap.dedent(source))
+    return Path(FmuBuilder.build_FMU(script, dest=folder / f"{name}.fmu", needsExecutionTool=False))
+
+
 @pytest.fixture(scope="module")
 def third_party_fmu(tmp_path_factory):
     """A pythonfmu FMU the project's build knows nothing about (own module name)."""
-    from pythonfmu import FmuBuilder
-
-    folder = tmp_path_factory.mktemp("third_party")
-    script = folder / "thirdparty_scalar_lag_plant.py"
-    script.write_text(textwrap.dedent(THIRD_PARTY_SLAVE))
-    return Path(FmuBuilder.build_FMU(script, dest=folder / "ScalarLagPlant.fmu", needsExecutionTool=False))
+    return build_plain_pythonfmu(tmp_path_factory.mktemp("third_party"), "thirdparty_scalar_lag_plant",
+                                 THIRD_PARTY_SLAVE, "ScalarLagPlant")
 
 
 def test_third_party_fmu_with_ssv_and_linear_transformations(fmu_dir, tmp_path, third_party_fmu):

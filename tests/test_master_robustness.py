@@ -3,7 +3,6 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import zipfile
 from pathlib import Path
 
@@ -16,8 +15,8 @@ from ssp.fmu_build import compile_shim, complete_fmu
 from ssp.master import CosimError, simulate
 from ssp.scenarios import SYSTEMS, with_parameters
 from ssp.systems import write_archive
-from tests.test_master import BENCH_WIRES, CURRENT, PLANT, ssd, write_ssp, A_CHAIN, B_CHAIN, S_BENCH, \
-    controller_parameters
+from tests.test_master import A_CHAIN, B_CHAIN, BENCH_WIRES, CURRENT, PLANT, S_BENCH, build_plain_pythonfmu, \
+    controller_parameters, ssd, write_ssp
 
 H, STOP = 1e-3, 6.0
 FAIL_TIME = 4.6155  # the monitor fails in the step that would pass it: the one from t = 4.615 (third chunk)
@@ -56,12 +55,8 @@ class faultcheck_monitor(Fmi2Slave):
 @pytest.fixture(scope="module")
 def monitor_fmu(tmp_path_factory):
     """A third-party FMU that fails on purpose, with the project's status shim (so errors are fmi2Error)."""
-    from pythonfmu import FmuBuilder
-
     folder = tmp_path_factory.mktemp("monitor")
-    script = folder / "faultcheck_monitor.py"
-    script.write_text(textwrap.dedent(MONITOR_SLAVE))
-    path = Path(FmuBuilder.build_FMU(script, dest=folder / "FaultMonitor.fmu", needsExecutionTool=False))
+    path = build_plain_pythonfmu(folder, "faultcheck_monitor", MONITOR_SLAVE, "FaultMonitor")
     complete_fmu(path, compile_shim(folder))
     return path
 
@@ -220,12 +215,8 @@ def poison_delete(tmp_path_factory):
 @pytest.fixture(scope="module")
 def bare_monitor_ssp(tmp_path_factory):
     """Two monitors of a plain pythonfmu FMU (pythonfmu's own binary, no status shim), one feeding the other."""
-    from pythonfmu import FmuBuilder
-
     folder = tmp_path_factory.mktemp("bare")
-    script = folder / "faultcheck_monitor.py"
-    script.write_text(textwrap.dedent(MONITOR_SLAVE))
-    fmu = Path(FmuBuilder.build_FMU(script, dest=folder / "Bare.fmu", needsExecutionTool=False))
+    fmu = build_plain_pythonfmu(folder, "faultcheck_monitor", MONITOR_SLAVE, "Bare")
     text = ssd([(name, "Bare", [("x", "input"), ("y", "output")], []) for name in ("a", "b")], [("a", "y", "b", "x")],
                0.0, 1.0, 1e-3)
     with zipfile.ZipFile(folder / "bare.ssp", "w") as archive:
