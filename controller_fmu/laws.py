@@ -63,6 +63,9 @@ class Ude:
 
     def __init__(self, tau, k2, sb):
         self.gain = 1.0 / (sb * tau)
+        if not math.isfinite(self.gain):
+            raise ValueError(f"1/(S B tau) = {self.gain!r} with S*B = {sb!r}, tau = {tau!r} is not finite: "
+                             "tau too small")
         self.k2 = k2
         self.integral = 0.0
 
@@ -112,11 +115,13 @@ class SlidingModeController:
         """make_observer(sb) builds the observer once S B is known to be invertible."""
         self.a, self.b, self.s, self.k = a, b, s, k
         self.sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2]
-        if self.sb == 0.0 or not math.isfinite(self.sb):
-            raise ValueError(f"S*B = {self.sb!r} (S = {s}, B = {b}): the sliding surface does not see the "
-                             "input, (S B)^-1 in eq. (16) is singular")
+        if not (self.sb != 0.0 and math.isfinite(self.sb) and math.isfinite(1.0 / self.sb)):
+            raise ValueError(f"S*B = {self.sb!r} (S = {s}, B = {b}) must be non-zero with a finite inverse: "
+                             "else the sliding surface does not see the input, (S B)^-1 in eq. (16) is singular")
         self._inv_sb = 1.0 / self.sb
         self._sa = tuple(sum(s[i] * a[i][j] for i in range(3)) for j in range(3))
+        if not all(math.isfinite(v) for v in self._sa):
+            raise ValueError(f"S A = {self._sa} (S = {s}, A = {a}) is not finite: A or S too large")
         self.observer = make_observer(self.sb)
         self.u_limit = u_limit
         self.sigma = self.u_eq = self.u_n = self.e_hat = self.u = 0.0

@@ -1,7 +1,7 @@
 """SignDoSmc FMU: SMC with the sign(sigma) disturbance observer, eqs. (16) + (21)."""
 from controller_fmu.laws import GAIN_DOMAINS, SignDo
 from controller_fmu.smc_slave import SmcSlave
-from plant_fmu.fmi_base import choice, non_negative
+from plant_fmu.fmi_base import non_negative
 from plant_fmu.paper import K1
 
 
@@ -12,10 +12,10 @@ class SignDoSmc(SmcSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.real_parameter("K1", K1, "1", "signDO gain K1 of eq. (21)")
+        self.real_parameter("K1", K1, "1", "signDO gain K1 of eq. (21)", non_negative)
         self.string_parameter("gain_domain", "input", "reading of K1: 'input' u_n = -sign(SB) K1 sign(sigma) "
                               "(K1 in input units), 'sigma' u_n = -(SB)^-1 K1 sign(sigma), 'printed' "
-                              "u_n = -K1 sign(sigma) as printed (unstable if SB < 0)")
+                              "u_n = -K1 sign(sigma) as printed (unstable if SB < 0)", GAIN_DOMAINS)
 
     def observer(self, sb):
-        return SignDo(non_negative("K1", self.K1), choice("gain_domain", self.gain_domain, GAIN_DOMAINS), sb)
+        return SignDo(self.K1, self.gain_domain, sb)

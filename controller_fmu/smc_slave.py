@@ -1,10 +1,10 @@
 """The FMI side shared by the three controller FMUs: u = u_eq + u_n (eqs. 14, 16, 17)."""
-import math
+from math import isfinite
 
 from controller_fmu.defaults import A_DEFAULT, B_DEFAULT, S_DEFAULT
 from controller_fmu.laws import SlidingModeController
 from plant_fmu import nps_auv2
-from plant_fmu.fmi_base import CosimSlave, ModelError, finite, positive
+from plant_fmu.fmi_base import INPUTS_MUST_BE_FINITE, OVERFLOW, CosimSlave, ModelError, positive, require_finite
 from plant_fmu.paper import K
 
 INPUTS = ("x1", "x2", "x3", "x_r1", "x_r2", "x_r3", "dx_r1", "dx_r2", "dx_r3")
@@ -38,10 +38,10 @@ class SmcSlave(CosimSlave):
             self.real_parameter(f"B{i + 1}", B_DEFAULT[i], "1", f"nominal input matrix B[{i + 1}]")
         for i in range(3):
             self.real_parameter(f"S{i + 1}", S_DEFAULT[i], "1", f"sliding surface S[{i + 1}] of eq. (12)")
-        self.real_parameter("K", K, "1/s", "sigma feedback gain K of eq. (16), K > 0")
+        self.real_parameter("K", K, "1/s", "sigma feedback gain K of eq. (16), K > 0", positive)
         self.boolean_parameter("u_saturation", False, "clamp u to +-u_limit")
         self.real_parameter("u_limit", nps_auv2.FIN_LIMIT, "1", "output limit when u_saturation (default: the "
-                            "NPS AUV II fin limit in rad)")
+                            "NPS AUV II fin limit in rad)", positive)
         for i in range(3):
             self.real_input(f"x{i + 1}", 0.0, "1", f"plant state x{i + 1}, {PLANT_UNITS}")
         for i in range(3):
@@ -57,25 +57,32 @@ class SmcSlave(CosimSlave):
         raise NotImplementedError
 
     def initialize(self):
-        a = tuple(tuple(finite(f"A{i}{j}", getattr(self, f"A{i}{j}")) for j in (1, 2, 3)) for i in (1, 2, 3))
-        b = tuple(finite(f"B{i}", getattr(self, f"B{i}")) for i in (1, 2, 3))
-        s = tuple(finite(f"S{i}", getattr(self, f"S{i}")) for i in (1, 2, 3))
-        k = positive("K", self.K)
-        limit = positive("u_limit", self.u_limit) if self.u_saturation else None
+        a = tuple(tuple(getattr(self, f"A{i}{j}") for j in (1, 2, 3)) for i in (1, 2, 3))
+        b = (self.B1, self.B2, self.B3)
+        s = (self.S1, self.S2, self.S3)
+        limit = self.u_limit if self.u_saturation else None
         try:
-            self.law = SlidingModeController(a, b, s, k, self.observer, limit)
+            self.law = SlidingModeController(a, b, s, self.K, self.observer, limit)
         except ValueError as error:
             raise ModelError(str(error)) from None
         self._sample()
 
     def _sample(self):
+        """Sample the inputs into the outputs.
+
+        A non-finite input always makes sigma or u_eq non-finite (S and S A are finite,
+        and 0 * inf is NaN), so checking the outputs checks the inputs too.
+        """
         law = self.law
         law.update(self.x1, self.x2, self.x3, self.x_r1, self.x_r2, self.x_r3,
                    self.dx_r1, self.dx_r2, self.dx_r3)
-        if not math.isfinite(law.u):
-            bad = [f"{name} = {getattr(self, name)!r}" for name in INPUTS if not math.isfinite(getattr(self, name))]
-            raise ModelError("control u is not finite: " + (", ".join(bad) or "the loop diverged"))
-        self.u, self.u_eq, self.u_n, self.sigma, self.e_hat = law.u, law.u_eq, law.u_n, law.sigma, law.e_hat
+        u, u_eq, u_n = law.u, law.u_eq, law.u_n  # (at most three names at a time: no tuple is built)
+        sigma = law.sigma
+        if not isfinite(u + u_eq + u_n + sigma):  # e_hat = -u_n
+            require_finite("input", INPUTS, [getattr(self, name) for name in INPUTS], INPUTS_MUST_BE_FINITE)
+            require_finite("output", ("u", "u_eq", "u_n", "sigma"), (u, u_eq, u_n, sigma), OVERFLOW)
+        self.u, self.u_eq, self.u_n = u, u_eq, u_n
+        self.sigma, self.e_hat = sigma, law.e_hat
 
     def step(self, current_time, step_size):
         self.law.advance(step_size)

@@ -1,7 +1,7 @@
 """StaSmc FMU: SMC with the super-twisting disturbance observer, eqs. (16) + (31)."""
 from controller_fmu.laws import GAIN_DOMAINS, Sta
 from controller_fmu.smc_slave import SmcSlave
-from plant_fmu.fmi_base import choice, non_negative
+from plant_fmu.fmi_base import non_negative
 from plant_fmu.paper import K3, K4
 
 
@@ -12,12 +12,11 @@ class StaSmc(SmcSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.real_parameter("K3", K3, "1", "STA gain K3 of eq. (31)")
-        self.real_parameter("K4", K4, "1/s", "STA gain K4 of eq. (31)")
+        self.real_parameter("K3", K3, "1", "STA gain K3 of eq. (31)", non_negative)
+        self.real_parameter("K4", K4, "1/s", "STA gain K4 of eq. (31)", non_negative)
         self.string_parameter("gain_domain", "sigma", "reading of K3, K4: 'sigma' u_n = (SB)^-1 (...) "
                               "(gains act on sigma', as eq. 26 does), 'input' u_n = sign(SB) (...), "
-                              "'printed' u_n = (...) as printed (unstable if SB < 0)")
+                              "'printed' u_n = (...) as printed (unstable if SB < 0)", GAIN_DOMAINS)
 
     def observer(self, sb):
-        return Sta(non_negative("K3", self.K3), non_negative("K4", self.K4),
-                   choice("gain_domain", self.gain_domain, GAIN_DOMAINS), sb)
+        return Sta(self.K3, self.K4, self.gain_domain, sb)

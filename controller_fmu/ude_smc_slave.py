@@ -12,8 +12,8 @@ class UdeSmc(SmcSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.real_parameter("tau", TAU, "s", "UDE low-pass filter time constant tau of eq. (24), tau > 0")
-        self.real_parameter("K2", K2, "1/s", "UDE gain K2 of eq. (26) (derived with K2 = K)")
+        self.real_parameter("tau", TAU, "s", "UDE low-pass filter time constant tau of eq. (24), tau > 0", positive)
+        self.real_parameter("K2", K2, "1/s", "UDE gain K2 of eq. (26) (derived with K2 = K)", non_negative)
 
     def observer(self, sb):
-        return Ude(positive("tau", self.tau), non_negative("K2", self.K2), sb)
+        return Ude(self.tau, self.K2, sb)

@@ -87,15 +87,19 @@ def _dot(s, x):
 class LumpedUncertainty:
     """e = (S b)^-1 S (dA x + db delta) + d: what the observers estimate (eqs. 10, 42)."""
 
-    def __init__(self, surface, a_nominal, b_nominal, a_plant, b_plant):
+    def __init__(self, surface, a_nominal, b_nominal, a_plant, b_plant, label="S"):
         sb = _dot(surface, b_nominal)
-        if sb == 0.0 or not math.isfinite(sb):
-            raise ValueError(f"S*b = {sb!r}: the surface S does not see the input b")
+        if not (sb != 0.0 and math.isfinite(sb) and math.isfinite(1.0 / sb)):
+            raise ValueError(f"S*b = {sb!r} for the surface {label} = {tuple(surface)} and the input b = "
+                             f"{tuple(b_nominal)}: must be non-zero with a finite inverse (the surface must see b)")
         self.inv_sb = 1.0 / sb
         self.s_da = tuple(
             sum(surface[i] * (a_plant[i][j] - a_nominal[i][j]) for i in range(3)) for j in range(3)
         )
         self.s_db = sum(surface[i] * (b_plant[i] - b_nominal[i]) for i in range(3))
+        if not all(math.isfinite(v) for v in (*self.s_da, self.s_db)):
+            raise ValueError(f"{label} (A_p - A, b_p - b) = {(*self.s_da, self.s_db)}: not finite, the surface "
+                             f"{label} = {tuple(surface)} is too large")
 
     def value(self, x1, x2, x3, delta, d):
         s = self.s_da
@@ -105,10 +109,10 @@ class LumpedUncertainty:
 class AuvPlane:
     """One plane: perturbed plant, nominal model, lumped e and optional fin limit."""
 
-    def __init__(self, a_nominal, b_nominal, a_plant, b_plant, surface, x0, fin_limit=None):
+    def __init__(self, a_nominal, b_nominal, a_plant, b_plant, surface, x0, fin_limit=None, label="S"):
         self.nominal = (a_nominal, b_nominal)
         self.plant = LinearPlant3(a_plant, b_plant, b_nominal, x0)
-        self.lumped = LumpedUncertainty(surface, a_nominal, b_nominal, a_plant, b_plant)
+        self.lumped = LumpedUncertainty(surface, a_nominal, b_nominal, a_plant, b_plant, label)
         self.fin_limit = fin_limit
         self.delta = 0.0
         self.d = 0.0
@@ -145,10 +149,17 @@ def auv_planes(u0=nps_auv2.DESIGN_SPEED, rho=nps_auv2.RHO, depth_sign=1, uncerta
     if fin_limit is not None and not (math.isfinite(fin_limit) and fin_limit > 0.0):
         raise ValueError(f"fin_limit = {fin_limit!r} must be a positive finite angle")
     factors = uncertainty_factors(uncertainty, seed)
-    a_y, b_y = steering_matrices(u0, rho)
-    a_z, b_z = diving_matrices(u0, rho, depth_sign)
-    ap_y, bp_y = steering_matrices(u0, rho, _scaled(nps_auv2.STEERING, factors))
-    ap_z, bp_z = diving_matrices(u0, rho, depth_sign, _scaled(nps_auv2.DIVING, factors))
-    steering = AuvPlane(a_y, b_y, ap_y, bp_y, surface_y or SURFACE_Y, x0_y, fin_limit)
-    diving = AuvPlane(a_z, b_z, ap_z, bp_z, surface_z or SURFACE_Z, x0_z, fin_limit)
+    try:
+        a_y, b_y = steering_matrices(u0, rho)
+        a_z, b_z = diving_matrices(u0, rho, depth_sign)
+        ap_y, bp_y = steering_matrices(u0, rho, _scaled(nps_auv2.STEERING, factors))
+        ap_z, bp_z = diving_matrices(u0, rho, depth_sign, _scaled(nps_auv2.DIVING, factors))
+        finite = all(math.isfinite(v) for matrix in (a_y, a_z, ap_y, ap_z) for row in matrix for v in row) \
+            and all(math.isfinite(v) for b in (b_y, b_z, bp_y, bp_z) for v in b)
+    except OverflowError:
+        finite = False
+    if not finite:
+        raise ValueError(f"u0 = {u0!r}, rho = {rho!r}: the plane matrices overflow floating point")
+    steering = AuvPlane(a_y, b_y, ap_y, bp_y, surface_y or SURFACE_Y, x0_y, fin_limit, "S_y")
+    diving = AuvPlane(a_z, b_z, ap_z, bp_z, surface_z or SURFACE_Z, x0_z, fin_limit, "S_z")
     return steering, diving

@@ -1,9 +1,10 @@
 """AuvPlant FMU: NPS AUV II steering and diving planes, eqs. (2)-(5), (40)-(47)."""
-import math
+from math import isfinite
 
 from plant_fmu import nps_auv2
 from plant_fmu.auv import auv_planes
-from plant_fmu.fmi_base import CosimSlave, ModelError, finite
+from plant_fmu.fmi_base import (INPUTS_MUST_BE_FINITE, OVERFLOW, CosimSlave, ModelError, non_negative_integer, one_of,
+                                open_interval, positive, require_finite)
 from plant_fmu.paper import SURFACE_Y, SURFACE_Z
 
 STATES = {
@@ -11,6 +12,8 @@ STATES = {
     "q": ("rad/s", "pitch rate"), "theta": ("rad", "pitch angle"),
     "z": ("m", "vertical position: positive up if depth_sign = 1, depth positive down if -1"),
 }
+INPUTS = ("delta_r", "delta_s", "d_y", "d_z")
+CHECKED_OUTPUTS = (*STATES, "e_y", "e_z")  # delta_*_applied are finite with the inputs
 
 
 class AuvPlant(CosimSlave):
@@ -21,16 +24,20 @@ class AuvPlant(CosimSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.real_parameter("u0", nps_auv2.DESIGN_SPEED, "m/s", "constant surge speed u0")
-        self.real_parameter("rho", nps_auv2.RHO, "kg/m3", "water density")
+        self.real_parameter("u0", nps_auv2.DESIGN_SPEED, "m/s", "constant surge speed u0", positive)
+        self.real_parameter("rho", nps_auv2.RHO, "kg/m3", "water density", positive)
         self.integer_parameter("depth_sign", 1, "z' = depth_sign * u0 * theta: +1 z positive up "
-                                                "(stable with the paper's S_z), -1 NED depth positive down")
+                                                "(stable with the paper's S_z), -1 NED depth positive down",
+                               one_of(1, -1))
         self.real_parameter("uncertainty", 0.0, "1", "parametric uncertainty p: plant hydrodynamic "
-                                                      "coefficients scaled by (1 + p); nominal model unchanged")
+                                                      "coefficients scaled by (1 + p); nominal model unchanged",
+                            open_interval(-1.0, 1.0))
         self.integer_parameter("uncertainty_seed", 0, "0: every coefficient scaled by (1 + p); > 0: each "
-                                                      "by (1 + p U(-1, 1)) drawn with this seed")
+                                                      "by (1 + p U(-1, 1)) drawn with this seed",
+                              non_negative_integer)
         self.boolean_parameter("fin_saturation", False, "clamp rudder and stern plane to +-fin_limit")
-        self.real_parameter("fin_limit", nps_auv2.FIN_LIMIT, "rad", "fin deflection limit when saturated")
+        self.real_parameter("fin_limit", nps_auv2.FIN_LIMIT, "rad", "fin deflection limit when saturated",
+                            positive)
         for plane, surface in (("y", SURFACE_Y), ("z", SURFACE_Z)):
             for i, value in enumerate(surface, start=1):
                 self.real_parameter(f"S_{plane}{i}", value, "1", f"sliding surface S_{plane}[{i}], used "
@@ -54,8 +61,6 @@ class AuvPlant(CosimSlave):
         self.steering = self.diving = None
 
     def initialize(self):
-        if self.uncertainty_seed < 0:
-            raise ModelError(f"uncertainty_seed = {self.uncertainty_seed} must not be negative")
         try:
             self.steering, self.diving = auv_planes(
                 u0=self.u0, rho=self.rho, depth_sign=self.depth_sign, uncertainty=self.uncertainty,
@@ -65,13 +70,11 @@ class AuvPlant(CosimSlave):
                 fin_limit=self.fin_limit if self.fin_saturation else None)
         except ValueError as error:
             raise ModelError(str(error)) from None
-        for name in STATES:
-            finite(f"{name}_0", getattr(self, f"{name}_0"))
         for plane, command, d in ((self.steering, self.delta_r, self.d_y), (self.diving, self.delta_s, self.d_z)):
             plane.delta, plane.d = plane.applied(command), d
-        self._outputs()
+        self._outputs_from_planes()
 
-    def _outputs(self):
+    def _outputs_from_planes(self):
         sp, dp = self.steering.plant, self.diving.plant
         self.v, self.r, self.psi = sp.x1, sp.x2, sp.x3
         self.q, self.theta, self.z = dp.x1, dp.x2, dp.x3
@@ -79,13 +82,22 @@ class AuvPlant(CosimSlave):
         self.delta_r_applied, self.delta_s_applied = self.steering.delta, self.diving.delta
 
     def step(self, current_time, step_size):
-        isfinite = math.isfinite
-        if not (isfinite(self.delta_r) and isfinite(self.delta_s) and isfinite(self.d_y) and isfinite(self.d_z)):
-            raise ModelError(f"inputs delta_r, delta_s, d_y, d_z = {self.delta_r!r}, {self.delta_s!r}, "
-                             f"{self.d_y!r}, {self.d_z!r}: inputs must be finite")
-        self.steering.step(self.delta_r, self.d_y, step_size)
-        self.diving.step(self.delta_s, self.d_z, step_size)
-        self._outputs()
+        delta_r, delta_s, d_y, d_z = self.delta_r, self.delta_s, self.d_y, self.d_z
+        if not isfinite(delta_r + delta_s + d_y + d_z):
+            require_finite("input", INPUTS, (delta_r, delta_s, d_y, d_z), INPUTS_MUST_BE_FINITE)
+        steering, diving = self.steering, self.diving
+        steering.step(delta_r, d_y, step_size)
+        diving.step(delta_s, d_z, step_size)
+        sp, dp = steering.plant, diving.plant
+        v, r, psi = sp.x1, sp.x2, sp.x3
+        q, theta, z = dp.x1, dp.x2, dp.x3
+        e_y, e_z = steering.e, diving.e
+        if not isfinite(v + r + psi + q + theta + z + e_y + e_z):
+            require_finite("output", CHECKED_OUTPUTS, (v, r, psi, q, theta, z, e_y, e_z), OVERFLOW)
+        self.v, self.r, self.psi = v, r, psi
+        self.q, self.theta, self.z = q, theta, z
+        self.e_y, self.e_z = e_y, e_z
+        self.delta_r_applied, self.delta_s_applied = steering.delta, diving.delta
 
     def save_state(self):
         return [[p.plant.x1, p.plant.x2, p.plant.x3, p.delta, p.d] for p in (self.steering, self.diving)]

@@ -11,6 +11,7 @@ import random
 from plant_fmu.paper import PROFILES
 
 PROFILE_NAMES = frozenset(PROFILES) | {"none", "sine", "gauss_markov"}
+MAX_SAMPLES_PER_CALL = 1_000_000  # a Gauss-Markov value that needs more draws is refused (about 1 s)
 
 
 class Sinusoid:
@@ -20,7 +21,11 @@ class Sinusoid:
         self.bias, self.amplitude, self.omega, self.phase = bias, amplitude, omega, phase
 
     def value(self, t):
-        return self.bias + self.amplitude * math.sin(self.omega * t + self.phase)
+        try:
+            return self.bias + self.amplitude * math.sin(self.omega * t + self.phase)
+        except ValueError:  # math.sin(inf): omega t overflowed
+            raise ValueError(f"sin(omega t + phase) at t = {t!r} with omega = {self.omega!r}: the angle overflows "
+                             "floating point") from None
 
     def save(self):
         return None
@@ -55,6 +60,10 @@ class GaussMarkov:
 
     def value(self, t):
         position = t / self.sample_time
+        ahead = position - self.n if position >= self.n else position  # draws needed (from 0 after a reset)
+        if not ahead <= MAX_SAMPLES_PER_CALL:
+            raise ValueError(f"t = {t!r} needs {ahead:.3g} Gauss-Markov samples of {self.sample_time!r} s in one call: "
+                             f"at most {MAX_SAMPLES_PER_CALL} (take shorter steps or a longer sample time)")
         n = math.floor(position)
         if n < self.n:
             self._reset()

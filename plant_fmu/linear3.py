@@ -24,6 +24,8 @@ def expm(a):
     """Matrix exponential e^a of a small square matrix (tuple of row tuples)."""
     n = len(a)
     norm = max(sum(abs(v) for v in row) for row in a)
+    if not math.isfinite(norm):
+        raise ValueError(f"matrix exponential of a matrix with norm {norm!r}: not finite (A h overflows)")
     squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
     scale = 2.0 ** -squarings
     a_scaled = tuple(tuple(v * scale for v in row) for row in a)

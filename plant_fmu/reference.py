@@ -24,13 +24,17 @@ import math
 
 SIGNAL_MODES = frozenset({"constant", "steps", "sine"})
 _SETTLED = 60.0  # a response older than 60 time constants has settled to rounding
+MAX_RECENT_SWITCHES = 100  # 'steps': switches summed per call at most (a shorter period is refused)
+SHORTEST_PERIOD = _SETTLED / MAX_RECENT_SWITCHES  # of a 'steps' signal, in time constants of its response
 
 
 class Signal:
     """y(t) and its first three derivatives for one of SIGNAL_MODES."""
 
     def __init__(self, mode, offset=0.0, amplitude=0.0, start_time=0.0, period=0.0, tau=1.0,
-                 omega=0.0, phase=0.0):
+                 omega=0.0, phase=0.0, name=""):
+        """name prefixes the parameter names in messages (name = "depth": depth_period = ...)."""
+        self.prefix = f"{name}_" if name else ""
         if mode not in SIGNAL_MODES:
             raise ValueError(f"mode {mode!r} is not one of {', '.join(sorted(SIGNAL_MODES))}")
         if mode == "steps" and not tau > 0.0:
@@ -39,6 +43,16 @@ class Signal:
             raise ValueError(f"step period = {period!r} must not be negative")
         self.mode, self.offset, self.amplitude = mode, offset, amplitude
         self.start_time, self.period, self.tau, self.omega, self.phase = start_time, period, tau, omega, phase
+        if mode == "steps":
+            self.check_period(_SETTLED * tau, "1/(tau s + 1)^3")
+
+    def check_period(self, settled_time, response):
+        """ValueError unless the steps switch at most MAX_RECENT_SWITCHES times while the response settles."""
+        shortest = settled_time / MAX_RECENT_SWITCHES
+        if 0.0 < self.period < shortest:
+            raise ValueError(f"{self.prefix}period = {self.period!r} must be 0 (a single step) or at least "
+                             f"{shortest:.6g} s ({SHORTEST_PERIOD:g} time constants of {response}, "
+                             f"{self.prefix}tau = {self.tau!r} s)")
 
     def derivatives(self, t):
         """(y, y', y'', y''') at time t."""
@@ -46,7 +60,12 @@ class Signal:
             return self.offset, 0.0, 0.0, 0.0
         if self.mode == "sine":
             a, w = self.amplitude, self.omega
-            s, c = math.sin(w * t + self.phase), math.cos(w * t + self.phase)
+            angle = w * t + self.phase
+            try:
+                s, c = math.sin(angle), math.cos(angle)
+            except ValueError:  # math.sin(inf): omega t overflowed
+                raise ValueError(f"sin(omega t + phase) at t = {t!r} with omega = {w!r}: the angle overflows "
+                                 "floating point") from None
             return self.offset + a * s, a * w * c, -a * w * w * s, -a * w * w * w * c
         return self._steps(t)
 
@@ -65,14 +84,16 @@ class Signal:
     def _steps(self, t):
         count, recent = self.switches(t, _SETTLED * self.tau)
         a = 1.0 / self.tau
+        a3 = a * a * a  # not a ** 3: float ** raises OverflowError where * gives inf (a finiteness check reports it)
         y = count % 2  # sum of the switch signs +1, -1, +1, ... once settled
         dy = ddy = dddy = 0.0
         for sign, s in recent:
             decay = math.exp(-a * s)
-            y -= sign * decay * (1.0 + a * s + 0.5 * (a * s) ** 2)
-            dy += sign * a * decay * 0.5 * (a * s) ** 2
-            ddy += sign * a ** 3 * decay * (s - 0.5 * a * s * s)
-            dddy += sign * a ** 3 * decay * (1.0 - 2.0 * a * s + 0.5 * (a * s) ** 2)
+            a_s = a * s
+            y -= sign * decay * (1.0 + a_s + 0.5 * a_s * a_s)
+            dy += sign * a * decay * 0.5 * a_s * a_s
+            ddy += sign * a3 * decay * (s - 0.5 * a * s * s)
+            dddy += sign * a3 * decay * (1.0 - 2.0 * a_s + 0.5 * a_s * a_s)
         amp = self.amplitude
         return self.offset + amp * y, amp * dy, amp * ddy, amp * dddy
 
@@ -89,6 +110,15 @@ class SwayDynamics:
         if not self.p < 0.0:
             raise ValueError(f"sway dynamics pole p = {self.p!r} is not stable: no bounded v_r")
         self._sine = (None, 0.0, 0.0)  # (heading, Re G, Im G) of the last sine heading
+
+    def settled_time(self, heading):
+        """Age after which the sway response to a 'steps' switch has settled to rounding."""
+        return _SETTLED * max(heading.tau, -1.0 / self.p)
+
+    def check_heading(self, heading):
+        """ValueError if a 'steps' heading switches too often for the sway response to be summed."""
+        if heading.mode == "steps":
+            heading.check_period(self.settled_time(heading), f"the sway response (1/|p| = {-1.0 / self.p:.3g} s)")
 
     def _sine_gain(self, heading):
         """G = A w (q1 + i w q2) / (i w - p): v_r = Re(G e^(i (w t + phase))), computed once per heading."""
@@ -107,8 +137,7 @@ class SwayDynamics:
             angle = heading.omega * t + heading.phase
             v = real * math.cos(angle) - imaginary * math.sin(angle)
         else:
-            settled = _SETTLED * max(heading.tau, -1.0 / self.p)
-            _, recent = heading.switches(t, settled)
+            _, recent = heading.switches(t, self.settled_time(heading))
             v = heading.amplitude * sum(sign * self._switch(s, 1.0 / heading.tau) for sign, s in recent)
         return v, self.p * v + self.q1 * r + self.q2 * dr
 
@@ -120,12 +149,14 @@ class SwayDynamics:
           = a^3 / beta^3 [e^(p s) - e^(-a s) (1 + beta s + (beta s)^2 / 2)],  beta = a + p.
         """
         p, beta = self.p, a + self.p
-        g1 = 0.5 * a ** 3 * s * s * math.exp(-a * s)
+        a_s = a * s  # products, not **: float ** raises OverflowError where * gives inf
+        g1 = 0.5 * a * a_s * a_s * math.exp(-a_s)
         bs = beta * s
         if abs(bs) < 1e-3:  # the bracket is e^(-a s) ((beta s)^3 / 6 + (beta s)^4 / 24 + ...)
-            j = a ** 3 * s ** 3 * math.exp(-a * s) * (1.0 / 6.0 + bs / 24.0 + bs * bs / 120.0)
+            j = a_s * a_s * a_s * math.exp(-a_s) * (1.0 / 6.0 + bs / 24.0 + bs * bs / 120.0)
         else:
-            j = a ** 3 / beta ** 3 * (math.exp(p * s) - math.exp(-a * s) * (1.0 + bs + 0.5 * bs * bs))
+            ratio = a / beta
+            j = ratio * ratio * ratio * (math.exp(p * s) - math.exp(-a_s) * (1.0 + bs + 0.5 * bs * bs))
         return self.q2 * g1 + (self.q1 + p * self.q2) * j
 
 

@@ -1,18 +1,27 @@
 """Reference FMU: x_r and dx_r/dt of the steering and diving planes."""
-from plant_fmu import nps_auv2
-from plant_fmu.fmi_base import CosimSlave, ModelError, choice, finite, positive
-from plant_fmu.auv import steering_matrices
-from plant_fmu.reference import SIGNAL_MODES, Signal, SwayDynamics, diving_reference, steering_reference
+from math import isfinite
 
-SIGNAL_PARAMETERS = (  # name, unit suffix of the signal, description
-    ("offset", "", "offset"),
-    ("amplitude", "", "amplitude (of the steps or of the sine)"),
-    ("start_time", "s", "'steps': time of the first switch"),
-    ("period", "s", "'steps': time between switches (0: one step only)"),
-    ("tau", "s", "'steps': time constant of the 1/(tau s + 1)^3 smoothing"),
-    ("omega", "rad/s", "'sine': angular frequency"),
-    ("phase", "rad", "'sine': phase"),
+from plant_fmu import nps_auv2
+from plant_fmu.auv import steering_matrices
+from plant_fmu.fmi_base import OVERFLOW, CosimSlave, ModelError, finite, non_negative, one_of, positive, \
+    require_finite
+from plant_fmu.reference import (SHORTEST_PERIOD, SIGNAL_MODES, Signal, SwayDynamics, diving_reference,
+                                 steering_reference)
+
+SIGNAL_PARAMETERS = (  # name, unit suffix of the signal, check, description
+    ("offset", "", finite, "offset"),
+    ("amplitude", "", finite, "amplitude (of the steps or of the sine)"),
+    ("start_time", "s", finite, "'steps': time of the first switch"),
+    ("period", "s", non_negative, "'steps': time between switches (0: one step only; otherwise at least "
+                                  "{shortest})"),
+    ("tau", "s", positive, "'steps': time constant of the 1/(tau s + 1)^3 smoothing"),
+    ("omega", "rad/s", finite, "'sine': angular frequency"),
+    ("phase", "rad", finite, "'sine': phase"),
 )
+SHORTEST = {  # the shortest period > 0 of a 'steps' signal: MAX_RECENT_SWITCHES switches while its response settles
+    "heading": f"{SHORTEST_PERIOD:g} max(tau, 1/|p|), p the pole of the sway response",
+    "depth": f"{SHORTEST_PERIOD:g} tau",
+}
 DEFAULTS = {
     "heading": {"mode": "sine", "offset": 0.0, "amplitude": 0.5, "start_time": 0.0, "period": 0.0,
                 "tau": 1.0, "omega": 0.1, "phase": 0.0},
@@ -37,46 +46,52 @@ class Reference(CosimSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.real_parameter("u0", nps_auv2.DESIGN_SPEED, "m/s", "surge speed u0 (as in the plant)")
-        self.real_parameter("rho", nps_auv2.RHO, "kg/m3", "water density (as in the plant): nominal sway dynamics")
-        self.integer_parameter("depth_sign", 1, "+1 z positive up, -1 NED depth (as in the plant)")
+        self.real_parameter("u0", nps_auv2.DESIGN_SPEED, "m/s", "surge speed u0 (as in the plant)", positive)
+        self.real_parameter("rho", nps_auv2.RHO, "kg/m3", "water density (as in the plant): nominal sway dynamics",
+                            positive)
+        self.integer_parameter("depth_sign", 1, "+1 z positive up, -1 NED depth (as in the plant)", one_of(1, -1))
         for signal, unit in (("heading", "rad"), ("depth", "m")):
             defaults = DEFAULTS[signal]
             self.string_parameter(f"{signal}_mode", defaults["mode"],
-                                  f"{signal} signal: one of {', '.join(sorted(SIGNAL_MODES))}")
-            for key, own_unit, text in SIGNAL_PARAMETERS:
-                self.real_parameter(f"{signal}_{key}", defaults[key], own_unit or unit, f"{signal} {text}")
+                                  f"{signal} signal: one of {', '.join(sorted(SIGNAL_MODES))}", SIGNAL_MODES)
+            for key, own_unit, check, text in SIGNAL_PARAMETERS:
+                self.real_parameter(f"{signal}_{key}", defaults[key], own_unit or unit,
+                                    f"{signal} {text}".format(shortest=SHORTEST[signal]), check)
         for name, (unit, text) in OUTPUTS.items():
             self.real_output(name, 0.0, unit, text)
         self.heading = self.depth = self.sway = None
 
     def initialize(self):
-        self.speed = positive("u0", self.u0)
         try:
-            self.sway = SwayDynamics(*steering_matrices(self.speed, positive("rho", self.rho)))
-        except ValueError as error:
+            self.sway = SwayDynamics(*steering_matrices(self.u0, self.rho))
+        except (ValueError, OverflowError) as error:
             raise ModelError(f"u0 = {self.u0!r}, rho = {self.rho!r}: {error}") from None
-        if self.depth_sign not in (1, -1):
-            raise ModelError(f"depth_sign = {self.depth_sign!r} must be +1 or -1")
-        signals = []
-        for signal in ("heading", "depth"):
-            mode = choice(f"{signal}_mode", getattr(self, f"{signal}_mode"), SIGNAL_MODES)
-            values = {key: finite(f"{signal}_{key}", getattr(self, f"{signal}_{key}"))
-                      for key, _, _ in SIGNAL_PARAMETERS}
-            try:
-                signals.append(Signal(mode, **values))
-            except ValueError as error:
-                raise ModelError(f"{signal}: {error}") from None
-        self.heading, self.depth = signals
-        self._outputs(self.start_time)
+        try:
+            self.heading, self.depth = (
+                Signal(getattr(self, f"{signal}_mode"), name=signal,
+                       **{key: getattr(self, f"{signal}_{key}") for key, _, _, _ in SIGNAL_PARAMETERS})
+                for signal in ("heading", "depth"))
+            self.sway.check_heading(self.heading)
+        except ValueError as error:
+            raise ModelError(str(error)) from None
+        self._outputs_at(self.start_time)
 
-    def _outputs(self, t):
-        (self.v_r, self.r_r, self.psi_r), (self.dv_r, self.dr_r, self.dpsi_r) = steering_reference(self.heading, self.sway, t)
-        (self.q_r, self.theta_r, self.z_r), (self.dq_r, self.dtheta_r, self.dz_r) = diving_reference(
-            self.depth, t, self.speed, self.depth_sign)
+    def _outputs_at(self, t):
+        try:
+            (v_r, r_r, psi_r), (dv_r, dr_r, dpsi_r) = steering_reference(self.heading, self.sway, t)
+            (q_r, theta_r, z_r), (dq_r, dtheta_r, dz_r) = diving_reference(self.depth, t, self.u0, self.depth_sign)
+        except ValueError as error:
+            raise ModelError(str(error)) from None
+        if not isfinite(v_r + r_r + psi_r + dv_r + dr_r + dpsi_r + q_r + theta_r + z_r + dq_r + dtheta_r + dz_r):
+            require_finite("output", OUTPUTS, (v_r, r_r, psi_r, dv_r, dr_r, dpsi_r, q_r, theta_r, z_r, dq_r,
+                                               dtheta_r, dz_r), OVERFLOW)
+        self.v_r, self.r_r, self.psi_r = v_r, r_r, psi_r
+        self.dv_r, self.dr_r, self.dpsi_r = dv_r, dr_r, dpsi_r
+        self.q_r, self.theta_r, self.z_r = q_r, theta_r, z_r
+        self.dq_r, self.dtheta_r, self.dz_r = dq_r, dtheta_r, dz_r
 
     def step(self, current_time, step_size):
-        self._outputs(current_time + step_size)
+        self._outputs_at(current_time + step_size)
 
     def save_state(self):
         return []

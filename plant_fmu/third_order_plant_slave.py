@@ -1,8 +1,11 @@
 """ThirdOrderPlant FMU: the benchmark plant of eq. (32)."""
-import math
+from math import isfinite
 
-from plant_fmu.fmi_base import CosimSlave, ModelError, finite
+from plant_fmu.fmi_base import INPUTS_MUST_BE_FINITE, OVERFLOW, CosimSlave, require_finite
 from plant_fmu.third_order import X0, third_order_plant
+
+INPUTS = ("u", "d")
+STATES = ("x1", "x2", "x3")
 
 
 class ThirdOrderPlant(CosimSlave):
@@ -23,18 +26,22 @@ class ThirdOrderPlant(CosimSlave):
         self.plant = None
 
     def initialize(self):
-        x0 = [finite(f"x{i}_0", getattr(self, f"x{i}_0")) for i in (1, 2, 3)]
+        x0 = (self.x1_0, self.x2_0, self.x3_0)
         self.plant = third_order_plant(x0)
         self.x1, self.x2, self.x3 = x0
         self.e = self.d
 
     def step(self, current_time, step_size):
         u, d = self.u, self.d
-        if not (math.isfinite(u) and math.isfinite(d)):
-            raise ModelError(f"input u = {u!r}, d = {d!r}: inputs must be finite")
+        if not isfinite(u + d):
+            require_finite("input", INPUTS, (u, d), INPUTS_MUST_BE_FINITE)
         plant = self.plant
         plant.step(u, d, step_size)
-        self.x1, self.x2, self.x3, self.e = plant.x1, plant.x2, plant.x3, d
+        x1, x2, x3 = plant.x1, plant.x2, plant.x3
+        if not isfinite(x1 + x2 + x3):
+            require_finite("state", STATES, (x1, x2, x3), OVERFLOW)
+        self.x1, self.x2, self.x3 = x1, x2, x3
+        self.e = d
 
     def save_state(self):
         p = self.plant

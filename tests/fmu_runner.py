@@ -10,7 +10,7 @@ class FmuInstance:
 
     _count = 0
 
-    def __init__(self, path, **parameters):
+    def __init__(self, path, start_time=0.0, **parameters):
         FmuInstance._count += 1
         self.description = read_model_description(str(path))
         self.variables = {v.name: v for v in self.description.modelVariables}
@@ -18,7 +18,7 @@ class FmuInstance:
                                modelIdentifier=self.description.coSimulation.modelIdentifier,
                                instanceName=f"{path.stem}{FmuInstance._count}")
         self.slave.instantiate()
-        self.slave.setupExperiment(startTime=0.0)
+        self.slave.setupExperiment(startTime=start_time)
         self.slave.enterInitializationMode()
         self.set(**parameters)
 

@@ -6,7 +6,6 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from scipy.linalg import expm as scipy_expm
 
@@ -178,102 +177,59 @@ def test_controller_defaults_are_the_diving_plane(fmu_dir):
     controller.close()
 
 
-BAD_PARAMETERS = [
-    ("UdeSmc", {"tau": -1.0}, "tau"),
-    ("UdeSmc", {"tau": 0.0}, "tau"),
-    ("StaSmc", {"K4": math.nan}, "K4"),
-    ("SignDoSmc", {"S1": 0.0, "S2": 0.0, "S3": 0.0}, "S*B"),
-    ("SignDoSmc", {"gain_domain": "wrong"}, "gain_domain"),
-    ("StaSmc", {"K": -5.0}, "K"),
-    ("UdeSmc", {"u_saturation": True, "u_limit": 0.0}, "u_limit"),
-    ("OceanCurrent", {"profile_z": "storm%s"}, "profile_z"),
-    ("OceanCurrent", {"profile_y": "gauss_markov", "gm_time_constant": -1.0}, "gm_time_constant"),
-    ("OceanCurrent", {"omega_y": math.inf}, "omega_y"),
-    ("OceanCurrent", {"profile_y": "gauss_markov", "seed": -2}, "seed = -2"),
-    ("AuvPlant", {"uncertainty_seed": -1}, "uncertainty_seed"),
-    ("AuvPlant", {"u0": 0.0}, "u0"),
-    ("AuvPlant", {"depth_sign": 0}, "depth_sign"),
-    ("AuvPlant", {"uncertainty": math.nan}, "uncertainty"),
-    ("AuvPlant", {"S_z1": 0.0}, "S*b"),
-    ("AuvPlant", {"psi_0": math.nan}, "psi_0"),
-    ("Reference", {"depth_mode": "zigzag"}, "depth_mode"),
-    ("Reference", {"heading_mode": "steps", "heading_tau": 0.0}, "tau"),
-    ("ThirdOrderPlant", {"x2_0": math.nan}, "x2_0"),
-]
-
-
-@pytest.mark.parametrize("name, parameters, word", BAD_PARAMETERS)
-def test_bad_parameter_gives_fmi2_error(fmu_dir, capsys, name, parameters, word):
-    instance = FmuInstance(fmu_dir / f"{name}.fmu", **parameters)
-    with pytest.raises(FMICallException) as error:
-        instance.slave.exitInitializationMode()
-    assert error.value.status == 3  # fmi2Error, not fmi2Fatal
-    assert word in capsys.readouterr().out
-    with pytest.raises(FMICallException) as error:  # a failed instance refuses to step, still no crash
-        instance.slave.doStep(0.0, 0.1)
-    assert error.value.status == 3
-    instance.close()
-
-
-@pytest.mark.parametrize("name, inputs, word", [
-    ("StaSmc", {"x2": math.nan}, "x2"),
-    ("ThirdOrderPlant", {"u": math.inf}, "u ="),
-    ("AuvPlant", {"d_z": math.nan}, "d_z"),
-])
-def test_bad_input_gives_fmi2_error(fmu_dir, capsys, name, inputs, word):
-    instance = FmuInstance(fmu_dir / f"{name}.fmu").initialize()
-    with pytest.raises(FMICallException) as error:
-        instance.step(0.0, 0.01, **inputs)
-    assert error.value.status == 3
-    assert word in capsys.readouterr().out
-    instance.close()
-
-
-@pytest.mark.parametrize("step", [0.0, -1e-3, math.nan])
-def test_bad_step_size_gives_fmi2_error(fmu_dir, capsys, step):
-    plant = FmuInstance(fmu_dir / "ThirdOrderPlant.fmu").initialize()
-    with pytest.raises(FMICallException) as error:
-        plant.slave.doStep(0.0, step)
-    assert error.value.status == 3 and "step size" in capsys.readouterr().out
-    plant.close()
-
-
-STATEFUL = {
+STATEFUL = {  # parameters, inputs (scaled by cos(n) at step n)
     "ThirdOrderPlant": ({}, {"u": 0.3, "d": -0.1}),
-    "AuvPlant": ({"uncertainty": 0.2}, {"delta_r": 0.1, "delta_s": -0.05, "d_y": 0.2, "d_z": 0.1}),
-    "OceanCurrent": ({"profile_y": "gauss_markov", "profile_z": "fast1"}, {}),
-    "Reference": ({}, {}),
+    "AuvPlant": ({"uncertainty": 0.2, "uncertainty_seed": 3},
+                 {"delta_r": 0.1, "delta_s": -0.05, "d_y": 0.2, "d_z": 0.1}),
+    "OceanCurrent": ({"profile_y": "gauss_markov", "profile_z": "gauss_markov", "gm_sample_time": 0.02}, {}),
+    "Reference": ({"depth_start_time": 0.5, "depth_period": 1.0, "depth_tau": 0.2}, {}),
     "SignDoSmc": (BENCH, {"x1": 0.4, "x2": -0.2}),
     "UdeSmc": (BENCH, {"x1": 0.4, "x2": -0.2}),
     "StaSmc": (BENCH, {"x1": 0.4, "x2": -0.2}),
 }
 
 
+def _outputs(instance):
+    return [v.name for v in instance.description.modelVariables if v.causality == "output"]
+
+
+def _run(instance, first, last, inputs, h=0.05):
+    """Outputs after the steps first..last-1 from t = n h, with the inputs scaled by cos(n)."""
+    trace = []
+    for n in range(first, last):
+        instance.step(n * h, h, **{k: v * math.cos(n) for k, v in inputs.items()})
+        trace.append(instance.get(*_outputs(instance)))
+    return trace
+
+
 @pytest.mark.parametrize("name", STATEFUL)
 def test_fmu_state_restores_everything(fmu_dir, name):
     parameters, inputs = STATEFUL[name]
     instance = FmuInstance(fmu_dir / f"{name}.fmu", **parameters).initialize()
-    outputs = [v.name for v in instance.description.modelVariables if v.causality == "output"]
-    h = 0.05
-    for n in range(20):
-        instance.step(n * h, h, **inputs)
+    _run(instance, 0, 20, inputs)
     saved = instance.slave.getFMUstate()
     serialized = instance.slave.serializeFMUstate(saved)
-
-    def continue_run():
-        trace = []
-        for n in range(20, 60):
-            instance.step(n * h, h, **{k: v * math.cos(n) for k, v in inputs.items()})
-            trace.append(instance.get(*outputs))
-        return trace
-
-    first = continue_run()
-    instance.slave.setFMUstate(saved)
-    assert continue_run() == first
+    first = _run(instance, 20, 60, inputs)
+    instance.slave.setFMUstate(saved)  # back at t = 20 h
+    assert _run(instance, 20, 60, inputs) == first
     instance.slave.setFMUstate(instance.slave.deSerializeFMUstate(serialized))
-    assert continue_run() == first
+    assert _run(instance, 20, 60, inputs) == first
     instance.slave.freeFMUstate(saved)
     instance.close()
+
+
+@pytest.mark.parametrize("name", STATEFUL)
+def test_serialised_state_continues_bitwise_in_a_fresh_instance(fmu_dir, name):
+    parameters, inputs = STATEFUL[name]
+    first = FmuInstance(fmu_dir / f"{name}.fmu", **parameters).initialize()
+    _run(first, 0, 20, inputs)
+    serialised = first.slave.serializeFMUstate(first.slave.getFMUstate())
+    expected = _run(first, 20, 60, inputs)
+    first.close()
+    fresh = FmuInstance(fmu_dir / f"{name}.fmu", **parameters).initialize()
+    fresh.slave.setFMUstate(fresh.slave.deSerializeFMUstate(serialised))
+    assert _run(fresh, 20, 60, inputs) == expected  # from t = 20 h on, as the first instance was
+    fresh.close()
 
 
 def test_all_fmus_and_two_instances_run_side_by_side(fmu_dir):
@@ -296,24 +252,6 @@ def test_variable_reference_is_current():
     from ssp.fmu_docs import DOC, fmu_reference
 
     assert DOC.read_text() == fmu_reference(), "docs/fmus.md is stale: run python -m ssp.fmu_docs"
-
-
-def test_wrong_references_and_late_parameter_changes_give_fmi2_error(fmu_dir, capsys):
-    controller = FmuInstance(fmu_dir / "UdeSmc.fmu", **BENCH).initialize()
-    slave, variables = controller.slave, controller.variables
-    checks = [
-        (lambda: slave.setReal([variables["tau"].valueReference], [0.5]), "tau is fixed"),
-        (lambda: slave.setReal([variables["u"].valueReference], [1.0]), "not a Real input or parameter"),
-        (lambda: slave.getReal([9999]), "9999 is not a Real"),
-        (lambda: slave.getInteger([variables["u"].valueReference]), "is not a Integer"),
-    ]
-    for call, message in checks:
-        with pytest.raises(FMICallException) as error:
-            call()
-        assert error.value.status == 3 and message in capsys.readouterr().out
-    controller.step(0.0, 1e-3, x1=0.5)  # the instance is still usable
-    assert controller.get("sigma") == [0.5]
-    controller.close()
 
 
 def test_outputs_in_initialisation_mode_follow_parameters_and_inputs(fmu_dir):
@@ -347,19 +285,69 @@ def test_freed_fmu_libraries_stay_loaded(fmu_dir):
     assert str(binaries / "SignDoSmc.so") in maps and str(binaries / "libpythonfmu-export.so") in maps
 
 
-@pytest.mark.parametrize("name, parameters", [("ThirdOrderPlant", {}), ("AuvPlant", {}), ("StaSmc", {}),
-                                              ("UdeSmc", {"tau": -1.0})])
-def test_state_and_steps_before_a_successful_initialisation_give_fmi2_error(fmu_dir, capsys, name, parameters):
-    instance = FmuInstance(fmu_dir / f"{name}.fmu", **parameters)  # in initialisation mode
-    for call, message in ((instance.slave.getFMUstate, "no FMU state to get"),
-                          (lambda: instance.slave.doStep(0.0, 0.1), "not stepped")):
-        with pytest.raises(FMICallException) as error:
-            call()
-        assert error.value.status == 3 and message in capsys.readouterr().out
-    if parameters:  # a failed initialisation is named as the reason
-        with pytest.raises(FMICallException):
-            instance.slave.exitInitializationMode()
-        with pytest.raises(FMICallException) as error:
-            instance.slave.getFMUstate()
-        assert error.value.status == 3 and "initialisation failed: tau" in capsys.readouterr().out
-    instance.close()
+# -- determinism -------------------------------------------------------------------------------------
+VARIANTS = {  # per FMU, two instances with different parameters and inputs
+    "ThirdOrderPlant": (({}, {"u": 0.3, "d": -0.1}), ({"x1_0": -2.0}, {"u": -1.0, "d": 0.4})),
+    "AuvPlant": (STATEFUL["AuvPlant"], ({"uncertainty": -0.3, "uncertainty_seed": 9, "psi_0": 0.2},
+                                        {"delta_r": -0.2, "delta_s": 0.1, "d_y": 0.0, "d_z": 0.3})),
+    "OceanCurrent": (STATEFUL["OceanCurrent"], ({"profile_y": "gauss_markov", "gm_sample_time": 0.03,
+                                                 "seed": 11, "profile_z": "fast2"}, {})),
+    "Reference": (STATEFUL["Reference"], ({"heading_mode": "steps", "heading_period": 5.0, "depth_mode": "sine",
+                                           "depth_omega": 0.7}, {})),
+    "SignDoSmc": (STATEFUL["SignDoSmc"], ({**BENCH, "K1": 0.5, "gain_domain": "sigma"}, {"x3": 1.0, "x_r1": 0.2})),
+    "UdeSmc": (STATEFUL["UdeSmc"], ({**BENCH, "tau": 0.3, "K2": 2.0}, {"x3": 1.0, "dx_r1": 0.2})),
+    "StaSmc": (STATEFUL["StaSmc"], ({**BENCH, "K3": 1.0, "K4": 2.0}, {"x2": -0.5, "x_r3": 0.3})),
+}
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_two_instances_interleaved_equal_each_alone(fmu_dir, name):
+    variants = VARIANTS[name]
+    alone = []
+    for parameters, inputs in variants:
+        instance = FmuInstance(fmu_dir / f"{name}.fmu", **parameters).initialize()
+        alone.append(_run(instance, 0, 40, inputs))
+        instance.close()
+    instances = [FmuInstance(fmu_dir / f"{name}.fmu", **parameters).initialize() for parameters, _ in variants]
+    together = [[], []]
+    for n in range(40):  # one step of each in turn
+        for trace, instance, (_, inputs) in zip(together, instances, variants):
+            trace += _run(instance, n, n + 1, inputs)
+    for instance in instances:
+        instance.close()
+    assert together == alone
+    assert alone[0] != alone[1]  # the variants differ, so sharing state would show
+
+
+def _gauss_markov(fmu_dir, seed, steps=200):
+    current = FmuInstance(fmu_dir / "OceanCurrent.fmu", profile_y="gauss_markov", profile_z="gauss_markov",
+                          seed=seed, gm_sample_time=0.1).initialize()
+    trace = []
+    for n in range(steps):
+        current.step(n * 0.1, 0.1)
+        trace.append(current.get("d_y", "d_z"))
+    current.close()
+    return trace
+
+
+def test_gauss_markov_current_is_reproducible_from_its_seed(fmu_dir):
+    first, again, other = _gauss_markov(fmu_dir, 5), _gauss_markov(fmu_dir, 5), _gauss_markov(fmu_dir, 6)
+    assert first == again
+    assert first != other
+    # the diving plane draws with seed + 1: seed 5's d_z is seed 6's d_y
+    assert [z for _, z in first] == [y for y, _ in other]
+    assert len({y for y, _ in first}) == len(first)  # a random sequence, not a constant
+
+
+def _uncertain_plant(fmu_dir, seed):
+    plant = FmuInstance(fmu_dir / "AuvPlant.fmu", uncertainty=0.3, uncertainty_seed=seed, psi_0=0.1,
+                        theta_0=0.05).initialize()
+    trace = _run(plant, 0, 20, {"delta_r": 0.1, "delta_s": 0.05})
+    plant.close()
+    return trace
+
+
+def test_auv_uncertainty_is_reproducible_from_its_seed(fmu_dir):
+    first, again = _uncertain_plant(fmu_dir, 7), _uncertain_plant(fmu_dir, 7)
+    assert first == again
+    assert first != _uncertain_plant(fmu_dir, 8) and first != _uncertain_plant(fmu_dir, 0)

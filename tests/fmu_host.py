@@ -1,0 +1,242 @@
+"""A worker process that drives FMUs through fmpy for the robustness tests, and its client.
+
+    python tests/fmu_host.py FOLDER
+
+extracts the FMUs into FOLDER, reads one JSON request per line on stdin and answers one JSON line on stdout:
+request  {"fmu": path, "calls": [[operation, arguments...], ...]}
+response {"results": [{"call": operation, "status": s, "log": [[status, message], ...],
+                       "value": ...}, ...]}
+Operations act on one instance of the FMU:
+    ["instantiate"]                       fmi2Instantiate (a logger collects the messages)
+    ["setup", start_time]                 fmi2SetupExperiment
+    ["enter"], ["exit"]                   fmi2Enter/ExitInitializationMode
+    ["set", {name: value}]                fmi2Set<Type> by variable name
+    ["set_references", type, [vr], [value]], ["get_references", type, [vr]]
+    ["get", [name, ...]]                  fmi2GetReal: value = the values
+    ["get_outputs"]                       fmi2GetReal of every Real output: value = {name: value}
+    ["step", t, h]                        fmi2DoStep(t, h)
+    ["get_state"]                         fmi2GetFMUstate: value = an index into the states taken
+    ["set_state", index]                  fmi2SetFMUstate
+    ["serialize", index]                  fmi2SerializeFMUstate: value = the bytes as hex
+    ["deserialize", hex]                  fmi2DeSerializeFMUstate: value = a new state index
+The status is the fmi2Status returned (0 also for warnings); the calls stop after
+the first status >= fmi2Error unless the request has "go_on": true. The instance is
+freed after the request. NaN and infinities travel as JSON's NaN and Infinity.
+The client side, :class:`FmuHost`, keeps one worker alive across cases, restarts it
+when it dies, and reports a hang (no answer within the timeout) or a crash.
+"""
+import json
+import os
+import select
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve()
+ERROR = 3  # fmi2Error
+FATAL = 4  # fmi2Fatal
+
+
+# -- the worker ------------------------------------------------------------------------
+class _Instance:
+    """One FMU instance under fmpy, with its log."""
+
+    def __init__(self, description, unzipped):
+        from ctypes import byref
+
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.logging import addLoggerProxy
+
+        self.description = description
+        self.variables = {v.name: v for v in description.modelVariables}
+        self.log = []
+        self.states = []
+        self.slave = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
+                               modelIdentifier=description.coSimulation.modelIdentifier, instanceName="instance")
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        addLoggerProxy(byref(self.callbacks))  # formats the printf-style message natively
+
+    def _logger(self, environment, instance, status, category, message):
+        self.log.append([status, message.decode("utf-8", "replace")])
+
+    def _setter(self, kind):
+        return {"Real": self.slave.setReal, "Integer": self.slave.setInteger, "Boolean": self.slave.setBoolean,
+                "String": self.slave.setString}[kind]
+
+    def _getter(self, kind):
+        return {"Real": self.slave.getReal, "Integer": self.slave.getInteger, "Boolean": self.slave.getBoolean,
+                "String": self.slave.getString}[kind]
+
+    def call(self, operation, *arguments):
+        slave = self.slave
+        if operation == "instantiate":
+            return slave.instantiate(callbacks=self.callbacks)
+        if operation == "setup":
+            return slave.setupExperiment(startTime=arguments[0])
+        if operation == "enter":
+            return slave.enterInitializationMode()
+        if operation == "exit":
+            return slave.exitInitializationMode()
+        if operation == "set":
+            for name, value in arguments[0].items():
+                variable = self.variables[name]
+                self._setter(variable.type)([variable.valueReference], [value])
+            return None
+        if operation == "set_references":
+            kind, references, values = arguments
+            return self._setter(kind)(references, values)
+        if operation == "get_references":
+            kind, references = arguments
+            return list(self._getter(kind)(references))
+        if operation == "get":
+            return list(slave.getReal([self.variables[name].valueReference for name in arguments[0]]))
+        if operation == "get_outputs":
+            outputs = [v for v in self.description.modelVariables if v.causality == "output" and v.type == "Real"]
+            return dict(zip((v.name for v in outputs), slave.getReal([v.valueReference for v in outputs])))
+        if operation == "step":
+            return slave.doStep(arguments[0], arguments[1])
+        if operation == "get_state":
+            self.states.append(slave.getFMUstate())
+            return len(self.states) - 1
+        if operation == "set_state":
+            return slave.setFMUstate(self.states[arguments[0]])
+        if operation == "serialize":
+            return slave.serializeFMUstate(self.states[arguments[0]]).hex()
+        if operation == "deserialize":
+            self.states.append(slave.deSerializeFMUstate(bytes.fromhex(arguments[0])))
+            return len(self.states) - 1
+        raise ValueError(f"unknown operation {operation!r}")
+
+    def free(self):
+        if self.slave.component is not None:
+            for state in self.states:
+                try:
+                    self.slave.freeFMUstate(state)
+                except Exception:  # a state refused when taken: nothing to free
+                    pass
+            try:
+                self.slave.terminate()
+            except Exception:  # terminate after an error may fail: the instance is freed anyway
+                pass
+            self.slave.fmi2FreeInstance(self.slave.component)
+
+
+def _serve(request, extracted, folder):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+
+    path = request["fmu"]
+    if path not in extracted:
+        extracted[path] = (read_model_description(path), extract(path, unzipdir=str(folder / str(len(extracted)))))
+    instance = _Instance(*extracted[path])
+    results = []
+    try:
+        for operation, *arguments in request["calls"]:
+            before = len(instance.log)
+            result = {"call": operation, "status": 0, "value": None}
+            try:
+                value = instance.call(operation, *arguments)
+                result["value"] = value if isinstance(value, (int, float, str, list, dict)) else None
+            except FMICallException as error:
+                result["status"] = error.status
+            result["log"] = instance.log[before:]
+            results.append(result)
+            if result["status"] >= ERROR and not request.get("go_on"):
+                break
+    finally:
+        instance.free()
+    return {"results": results}
+
+
+def worker(folder):
+    """Answer requests until stdin closes; the protocol has stdout to itself."""
+    protocol = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)  # anything else written to stdout (an FMU, a library) goes to stderr
+    extracted = {}
+    for line in sys.stdin:
+        try:
+            answer = _serve(json.loads(line), extracted, folder)
+        except Exception as error:  # a broken request is the client's bug: report it, keep serving
+            answer = {"error": f"{type(error).__name__}: {error}"}
+        protocol.write(json.dumps(answer) + "\n")
+        protocol.flush()
+
+
+# -- the client ------------------------------------------------------------------------
+class HostFailure(AssertionError):
+    """The worker crashed or hung on a request."""
+
+
+class FmuHost:
+    """A worker process kept alive across requests; a crash or hang fails that request only."""
+
+    def __init__(self, timeout=20.0):
+        self.timeout = timeout
+        self.process = None
+        self.stderr = None
+        self.folder = tempfile.TemporaryDirectory(prefix="fmu_host_")  # the extracted FMUs, whatever happens
+
+    def _start(self):
+        if self.stderr is not None:
+            self.stderr.close()
+        self.stderr = tempfile.TemporaryFile(mode="w+")
+        workspace = tempfile.mkdtemp(dir=self.folder.name)
+        self.process = subprocess.Popen([sys.executable, str(HERE), workspace], stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, stderr=self.stderr, text=True, cwd=HERE.parent.parent)
+
+    def alive(self):
+        return self.process is not None and self.process.poll() is None
+
+    def request(self, fmu, calls, go_on=False):
+        """The results of the calls; HostFailure if the worker crashes or does not answer in time."""
+        if not self.alive():
+            self._start()
+        message = {"fmu": str(fmu), "calls": calls, "go_on": go_on}
+        try:
+            self.process.stdin.write(json.dumps(message) + "\n")
+            self.process.stdin.flush()
+            ready, _, _ = select.select([self.process.stdout], [], [], self.timeout)
+            line = self.process.stdout.readline() if ready else None
+        except BrokenPipeError:  # it died before reading the request
+            line = ""
+        if not line:
+            hung = line is None
+            if hung:
+                self.process.kill()
+            code = self.process.wait()
+            self.process = None
+            self.stderr.seek(0)
+            tail = " | ".join(self.stderr.read().strip().splitlines()[-5:])
+            what = f"hung (no answer in {self.timeout} s)" if hung else f"crashed (exit code {code})"
+            raise HostFailure(f"the FMU host {what} on {Path(fmu).name} {calls}: {tail}")
+        answer = json.loads(line)
+        if "error" in answer:
+            raise ValueError(f"bad request to the FMU host: {answer['error']}")
+        return answer["results"]
+
+    def close(self):
+        if self.alive():
+            self.process.stdin.close()
+            self.process.wait(timeout=10)
+        self.process = None
+        if self.stderr is not None:
+            self.stderr.close()
+        self.folder.cleanup()
+
+
+def run_calls(parameters=None, inputs=None, steps=(), start_time=0.0):
+    """The calls of a whole run: instantiate, set up, parameters and inputs, initialise, then
+    for each (h, inputs) of steps: set the inputs, doStep from the accumulated time, get the outputs."""
+    calls = [["instantiate"], ["setup", start_time], ["enter"], ["set", dict(parameters or {})],
+             ["set", dict(inputs or {})], ["exit"], ["get_outputs"]]
+    t = start_time
+    for h, step_inputs in steps:
+        calls += [["set", dict(step_inputs)], ["step", t, h], ["get_outputs"]]
+        t += h
+    return calls
+
+
+if __name__ == "__main__":
+    worker(Path(sys.argv[1]))
