@@ -241,6 +241,8 @@ def test_quick_report_writes_every_file(fmu_dir, tmp_path):
 def test_report_errors_are_one_line(tmp_path, capsys):
     assert cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--fmus", str(tmp_path / "none")]) == 1
     assert "does not exist" in capsys.readouterr().err
-    assert cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--jobs", "0",
-                     "--fmus", str(tmp_path)]) == 1
-    assert "--jobs" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit:  # a command-line error: the usage, exit code 2
+        cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--jobs", "0", "--fmus", str(tmp_path)])
+    assert exit.value.code == 2 and "argument --jobs: '0' must be at least 1" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="--jobs 0: need at least one process"):
+        report.report(tmp_path / "r", quick=True, jobs=0, fmus_dir=tmp_path)
