@@ -1,4 +1,5 @@
-"""A worker process that drives FMUs through fmpy for the robustness tests, and its client.
+"""A worker process that drives FMUs through fmpy, or systems through the master, for the robustness
+tests, and its client.
 
     python tests/fmu_host.py FOLDER
 
@@ -19,6 +20,10 @@ Operations act on one instance of the FMU:
     ["set_state", index]                  fmi2SetFMUstate
     ["serialize", index]                  fmi2SerializeFMUstate: value = the bytes as hex
     ["deserialize", hex]                  fmi2DeSerializeFMUstate: value = a new state index
+A request {"system": path, "stop_time": T} runs the .ssp with ssp.master.simulate instead:
+response {"outcome": "ran", "finite": all values finite, "rows": n}, or {"outcome":
+"SspError" or "CosimError", "message": ...}, or {"outcome": "unexpected", "message": ...}
+for any other exception.
 The status is the fmi2Status returned (0 also for warnings); the calls stop after
 the first status >= fmi2Error unless the request has "go_on": true. The instance is
 freed after the request. NaN and infinities travel as JSON's NaN and Infinity.
@@ -150,6 +155,22 @@ def _serve(request, extracted, folder):
     return {"results": results}
 
 
+def _serve_system(request):
+    import numpy as np
+
+    from ssp.master import CosimError, simulate
+    from ssp.ssd_reader import SspError
+
+    try:
+        table = simulate(request["system"], stop_time=request.get("stop_time"))
+    except (SspError, CosimError) as error:
+        return {"outcome": type(error).__name__, "message": str(error)}
+    except Exception as error:
+        return {"outcome": "unexpected", "message": f"{type(error).__name__}: {error}"}
+    finite = all(bool(np.isfinite(table[name]).all()) for name in table.dtype.names)
+    return {"outcome": "ran", "finite": finite, "rows": len(table)}
+
+
 def worker(folder):
     """Answer requests until stdin closes; the protocol has stdout to itself."""
     protocol = os.fdopen(os.dup(1), "w")
@@ -157,7 +178,8 @@ def worker(folder):
     extracted = {}
     for line in sys.stdin:
         try:
-            answer = _serve(json.loads(line), extracted, folder)
+            request = json.loads(line)
+            answer = _serve_system(request) if "system" in request else _serve(request, extracted, folder)
         except Exception as error:  # a broken request is the client's bug: report it, keep serving
             answer = {"error": f"{type(error).__name__}: {error}"}
         protocol.write(json.dumps(answer) + "\n")
@@ -189,11 +211,10 @@ class FmuHost:
     def alive(self):
         return self.process is not None and self.process.poll() is None
 
-    def request(self, fmu, calls, go_on=False):
-        """The results of the calls; HostFailure if the worker crashes or does not answer in time."""
+    def _exchange(self, message, what):
+        """The worker's answer to message; HostFailure (naming what) if it crashes or does not answer in time."""
         if not self.alive():
             self._start()
-        message = {"fmu": str(fmu), "calls": calls, "go_on": go_on}
         try:
             self.process.stdin.write(json.dumps(message) + "\n")
             self.process.stdin.flush()
@@ -209,12 +230,21 @@ class FmuHost:
             self.process = None
             self.stderr.seek(0)
             tail = " | ".join(self.stderr.read().strip().splitlines()[-5:])
-            what = f"hung (no answer in {self.timeout} s)" if hung else f"crashed (exit code {code})"
-            raise HostFailure(f"the FMU host {what} on {Path(fmu).name} {calls}: {tail}")
+            failure = f"hung (no answer in {self.timeout} s)" if hung else f"crashed (exit code {code})"
+            raise HostFailure(f"the FMU host {failure} on {what}: {tail}")
         answer = json.loads(line)
         if "error" in answer:
             raise ValueError(f"bad request to the FMU host: {answer['error']}")
-        return answer["results"]
+        return answer
+
+    def request(self, fmu, calls, go_on=False):
+        """The results of the calls; HostFailure if the worker crashes or does not answer in time."""
+        message = {"fmu": str(fmu), "calls": calls, "go_on": go_on}
+        return self._exchange(message, f"{Path(fmu).name} {calls}")["results"]
+
+    def simulate(self, system, stop_time=None):
+        """The outcome of running the .ssp system (see the module docstring); HostFailure as for request."""
+        return self._exchange({"system": str(system), "stop_time": stop_time}, f"system {system}")
 
     def close(self):
         if self.alive():
