@@ -1,6 +1,5 @@
 """The variable reference of every FMU (docs/fmus.md), generated from the slave classes."""
 import importlib
-from pathlib import Path
 
 from ssp.fmu_build import FMUS, ROOT
 
