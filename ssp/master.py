@@ -295,7 +295,10 @@ def _grid(structure, stop_time, step):
     if not ratio <= MAX_STEPS:  # also catches an overflow to inf
         raise SspError(f"stop time {stop!r} s and communication step {h!r} s give {ratio:.3g} steps, more than the "
                        f"{MAX_STEPS:.0e} the master runs (check the units of both)")
-    steps = int(math.floor(ratio * (1.0 + 1e-12) + 1e-9))
+    steps = round(ratio)
+    if abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+        raise SspError(f"communication step {h!r} s does not divide the time from {start!r} s to the stop time "
+                       f"{stop!r} s ({ratio:.6g} steps): choose a step or a stop time that makes it a whole number")
     return start, float(h), steps
 
 
