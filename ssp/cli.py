@@ -105,8 +105,8 @@ def main(argv=None):
     args = commands.parse_args(argv)
     try:
         args.handler(args)
-    except KeyboardInterrupt:
-        print("auv-cosim: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as error:  # ssp.master.Interrupted says when, and where the rows before are
+        print(f"auv-cosim {args.command}: {error or 'interrupted'}", file=sys.stderr)
         return 130
     except UnknownSystem as error:  # a command-line error: the usage, then the message
         if os.environ.get("AUV_COSIM_TRACEBACK"):

@@ -60,9 +60,11 @@ import math
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -90,6 +92,44 @@ _c_do_step = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ct
 
 class UnknownSystem(SspError):
     """A system name that names no built system."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """The user interrupted the run (SIGINT); it stopped after a whole chunk of steps.
+
+    partial: the rows up to there (set by simulate()).
+    """
+
+    partial = None
+
+
+class _DeferredInterrupt:
+    """While active in the main thread, SIGINT only raises a flag that the master checks between chunks.
+
+    The default handler would raise KeyboardInterrupt inside whichever Python FMU runs at that
+    moment, which pythonfmu turns into fmi2Fatal; the master then stops cleanly instead.
+    """
+
+    def __init__(self):
+        self.requested = False
+        self.previous = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._request)
+        return self
+
+    def _request(self, signum, frame):
+        self.requested = True
+
+    def check(self, t):
+        if self.requested:
+            raise Interrupted(f"interrupted at t = {t!r}")
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+        return False
 
 
 class CosimError(RuntimeError):
@@ -454,12 +494,13 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
     system: path of an .ssp archive or a system name (resolved to <fmus_dir>/<name>.ssp).
     stop_time, step: override the DefaultExperiment stop time and the OSP step annotation.
     outputs: list of "<component>.<variable>" to record (default: every Real output).
-    A CosimError raised after the start carries the rows up to the failure as .partial.
+    A CosimError (an FMU failed) or Interrupted (SIGINT) raised after the start carries the
+    rows up to there as .partial.
     """
     recorder = _TableRecorder()
     try:
         _simulate(system, [recorder], stop_time, step, coupling, fmus_dir, outputs, progress)
-    except CosimError as error:
+    except (CosimError, Interrupted) as error:
         if recorder.table is not None and recorder.rows:
             error.partial = recorder.result()
         raise
@@ -480,10 +521,10 @@ def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-sei
         recorders.append(_TableRecorder(keep))
     try:
         _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, progress)
-    except CosimError as error:
+    except (CosimError, Interrupted) as error:
         if recorders[0].rows:
             kept = recorders[0].rows
-            raise CosimError(f"{error}; the {kept} rows up to t = {recorders[0].last_time!r} are in {path}") from None
+            raise type(error)(f"{error}; the {kept} rows up to t = {recorders[0].last_time!r} are in {path}") from None
         raise
     return recorders[0].rows, recorders[0].last_time, recorders[1].result() if keep is not None else None
 
@@ -539,16 +580,18 @@ def _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, p
             opened.append(recorder)
         buffer = np.empty((CHUNK + 1, max(plan.width, 1)))
         stop = start + steps * h
-        for slave in slaves:
-            slave.instantiate(log.callbacks)
-            slave.call("fmi2SetupExperiment", slave.fmu.setupExperiment, None, start, stop, t=start)
-            slave.call("fmi2EnterInitializationMode", slave.fmu.enterInitializationMode, t=start)
-            slave.initialized = True
-            for parameter in slave.component.parameters:
-                slave.set_parameter(parameter)
-        _initialise(slaves, plan, buffer, start)
-        emit(0, buffer[:1])
-        _run(slaves, plan, buffer, start, h, steps, progress, emit)
+        with _DeferredInterrupt() as interrupt:
+            for slave in slaves:
+                slave.instantiate(log.callbacks)
+                slave.call("fmi2SetupExperiment", slave.fmu.setupExperiment, None, start, stop, t=start)
+                slave.call("fmi2EnterInitializationMode", slave.fmu.enterInitializationMode, t=start)
+                slave.initialized = True
+                for parameter in slave.component.parameters:
+                    slave.set_parameter(parameter)
+            _initialise(slaves, plan, buffer, start)
+            emit(0, buffer[:1])
+            interrupt.check(start)
+            _run(slaves, plan, buffer, start, h, steps, progress, emit, interrupt)
     except BaseException:
         for recorder in opened:  # keep what was computed before an FMU failed or the user interrupted
             if written and not getattr(recorder, "broken", False):
@@ -716,11 +759,12 @@ def _python_stepper(slaves, plan, buffer, t0, h):
     return advance
 
 
-def _run(slaves, plan, buffer, t0, h, steps, progress, emit):
+def _run(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
     """The stepping loop, CHUNK steps per buffer fill; emit(first row, rows) after each chunk.
 
     buffer row 0 holds the last row of the previous chunk (the inputs of the first
-    step); a failure emits the complete rows before it, then raises CosimError.
+    step); a failure emits the complete rows before it, then raises CosimError; a
+    requested interrupt raises Interrupted after the chunk.
     """
     run_steps = _loop_library()
     if run_steps is not None:
@@ -747,6 +791,7 @@ def _run(slaves, plan, buffer, t0, h, steps, progress, emit):
             buffer[0] = buffer[n_last - n_first + 1]
             if bar is not None:
                 bar.update(n_last - n_first + 1)
+            interrupt.check(t0 + n_last * h)
     finally:
         if bar is not None:
             bar.close()

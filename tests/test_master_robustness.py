@@ -1,8 +1,10 @@
 """The master and the command line under failure: FMUs failing mid-run, bad command lines, determinism."""
 import os
+import re
 import signal
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -239,3 +241,27 @@ def test_pythonfmu_state_is_never_used_after_free_at_process_exit(fmu_dir, poiso
     assert exit_status(bare_monitor_ssp, poison_delete) == (0, "3")  # another pythonfmu FMU in the master
     code, _ = exit_status(bare_monitor_ssp, poison_delete, "unguarded")
     assert code == -signal.SIGSEGV  # without the master's guard the poisoned block is used: the check bites
+
+
+def test_an_interrupted_run_stops_cleanly_and_keeps_its_rows(fmu_dir, tmp_path):
+    """SIGINT (Ctrl-C) stops the run after a whole chunk of steps, never inside an FMU (which pythonfmu
+    would turn into fmi2Fatal): exit code 130, one line, and the rows so far are in the CSV."""
+    out = tmp_path / "long.csv"
+    run = subprocess.Popen([sys.executable, "-m", "ssp.cli", "run", "benchmark-fast-sta", "--fmus", str(fmu_dir),
+                            "--out", str(out)], stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parent.parent,
+                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".long.csv.*.partial")) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the CSV is being written: the run is under way
+    time.sleep(0.5)
+    run.send_signal(signal.SIGINT)
+    _, err = run.communicate(timeout=60)
+    assert run.returncode == 130, err
+    match = re.fullmatch(r"auv-cosim run: interrupted at t = (\S+); the (\d+) rows up to t = \1 are in (\S+)\n", err)
+    assert match and match[3] == str(out), err
+    t, rows = float(match[1]), int(match[2])
+    csv = read_csv(out)
+    assert len(csv) == rows and csv["time"][-1] == t and 0.0 < t < 40.0
+    reference = simulate("benchmark-fast-sta", stop_time=t, fmus_dir=fmu_dir)
+    assert all(np.array_equal(csv[name], reference[name]) for name in reference.dtype.names)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.csv"]
