@@ -36,12 +36,14 @@ beside the target and renames it into place at the end, so a CSV is never
 truncated or half-written. When an FMU fails mid-run, the rows up to the last
 complete step are kept (the CSV is still renamed into place; simulate()'s error
 carries them as CosimError.partial) and the error names the component, the
-call, the time and the status.
+call, the time and the status. SIGINT (Ctrl-C) stops the run the same way
+after the current chunk (Interrupted), rather than inside a Python FMU.
 
-Each run extracts the FMUs once into a temporary folder (removed at the end)
-and terminates and frees every instance at the end, also after an error (not
-after fmi2Fatal: then no further call is allowed to that FMU). The FMUs'
-libraries stay loaded: dlclose of a pythonfmu library corrupts the heap.
+Each run extracts the FMUs once into a temporary folder (removed at the end),
+through ssp.archive's checks, and terminates and frees every instance at the
+end, also after an error (not after fmi2Fatal: then no further call is allowed
+to that FMU). The FMUs' libraries stay loaded: unloading a pythonfmu library
+runs its use-after-free at unload (see ssp/fmi2_status_shim.c).
 
 Hot path: per component and step, its inputs are gathered from the buffer
 (factor * value + offset) into a small staging array, then one fmi2SetReal, one
