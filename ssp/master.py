@@ -275,11 +275,16 @@ class _Slave:
         self.get_real = _raw(self.fmu, "fmi2GetReal", _c_status_call)
         self.do_step = _raw(self.fmu, "fmi2DoStep", _c_do_step)
 
-    def set_parameter(self, parameter):
+    def parameter_variable(self, parameter):
+        """The FMU variable a parameter binding sets: it must be a parameter of a matching type."""
         variable = self.variable(parameter.name, ("parameter",), f"parameter ({parameter.origin})")
         if variable.type not in SSV_TO_FMI[parameter.type]:
             raise SspError(f"{self.label}: parameter {parameter.name!r} is {variable.type} in the FMU but bound as "
                            f"{parameter.type} ({parameter.origin})")
+        return variable
+
+    def set_parameter(self, parameter):
+        variable = self.parameter_variable(parameter)
         vr, value, fmu = [variable.valueReference], parameter.value, self.fmu
         setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
                   "Boolean": fmu.setBoolean, "String": fmu.setString}[variable.type]
@@ -387,7 +392,6 @@ class _Plan:
                 self.columns[(i, name)] = column
                 column += 1
         self.width = column
-        self.wanted = wanted
         self.inputs = []  # per slave: [(source index, column, vr, factor, offset)] sorted by vr
         for i in range(len(slaves)):
             mine = [(s, self.columns[(s, name)], v.valueReference, c.factor, c.offset)
@@ -406,8 +410,8 @@ class _TableRecorder:
     select: None (every recorded column) or a function of the recorded names giving the ones to keep.
     """
 
-    def __init__(self, names=None):
-        self.select = names
+    def __init__(self, select=None):
+        self.select = select
         self.table = None
         self.rows = 0
 
@@ -571,8 +575,8 @@ def _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, p
         for slave in slaves:
             slave.siblings = [other for other in slaves if other.source == slave.source]
             slave.check_connectors()
-            for parameter in slave.component.parameters:
-                slave.variable(parameter.name, ("parameter",), f"parameter ({parameter.origin})")
+            for parameter in slave.component.parameters:  # every binding checked before any FMU is loaded
+                slave.parameter_variable(parameter)
         wanted = _outputs_wanted(slaves, outputs)
         plan = _Plan(structure, slaves, wanted, coupling)
         names = [f"{slaves[i].name}.{name}" for i, name in wanted]
@@ -871,8 +875,9 @@ def run_cli(args):
     name = path.stem
     out = args.out or Path("results") / f"{name}.csv"
     began = time.perf_counter()
-    rows, last_time, table = simulate_to_csv(path, out, stop_time=args.stop_time, step=args.step, coupling=args.coupling,
-                                  fmus_dir=args.fmus, progress=True, keep=plot_columns if args.plot else None)
+    rows, last_time, table = simulate_to_csv(path, out, stop_time=args.stop_time, step=args.step,
+                                             coupling=args.coupling, fmus_dir=args.fmus, progress=True,
+                                             keep=plot_columns if args.plot else None)
     wall = time.perf_counter() - began
     written = [str(out)]
     if args.plot:
