@@ -22,6 +22,29 @@ from pathlib import Path
 CHUNK = 2000  # steps per buffer fill: recorders and the progress bar are fed once a chunk
 
 
+def load_loop(path):
+    """run_steps of a compiled master_loop.c library at path, loaded through ctypes.PyDLL (the GIL stays held)."""
+    library = ctypes.PyDLL(str(path))  # keeps the GIL: the Python FMUs re-enter it cheaply
+    run_steps = library.run_steps
+    run_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
+                          ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p]
+    run_steps.restype = ctypes.c_int
+    return run_steps
+
+
+def compile_loop(target, compiler):
+    """Compile master_loop.c into the shared library target (written atomically); False when the compiler fails."""
+    source = Path(__file__).with_name("master_loop.c")
+    partial = target.with_name(f".{target.stem}.{os.getpid()}{target.suffix}")
+    done = subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(partial),
+                           str(source)], capture_output=True)
+    if done.returncode != 0:
+        partial.unlink(missing_ok=True)
+        return False
+    os.replace(partial, target)
+    return True
+
+
 def _loop_library():
     """run_steps of auv_cosim/master/master_loop.c, compiled once per content hash; None without a C compiler."""
     global _LOOP
@@ -41,20 +64,11 @@ def _loop_library():
                 if compiler is None:
                     return None
                 cache.mkdir(parents=True, exist_ok=True)
-                partial = cache / f".master_loop-{digest}.{os.getpid()}.so"
-                done = subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(partial),
-                                       str(source)], capture_output=True)
-                if done.returncode != 0:
+                if not compile_loop(target, compiler):
                     return None
-                os.replace(partial, target)
-            library = ctypes.PyDLL(str(target))  # keeps the GIL: the Python FMUs re-enter it cheaply
+            _LOOP = load_loop(target)
         except OSError:
             continue
-        run_steps = library.run_steps
-        run_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
-                              ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p]
-        run_steps.restype = ctypes.c_int
-        _LOOP = run_steps
         return _LOOP
     return None
 
@@ -72,9 +86,11 @@ class _CSlave(ctypes.Structure):
                 ("out_index", ctypes.c_long)]
 
 
-def _c_stepper(slaves, plan, buffer, t0, h, run_steps):
-    """advance(row0, n_first, n_last) running the steps in master_loop.c; None or the failure."""
-    width = buffer.shape[1]
+def c_stepper(slaves, plan, base, width, t0, h, run_steps):
+    """advance(row0, n_first, n_last) running the steps in master_loop.c; None or the failure.
+
+    base: address of a C array of doubles, width columns per row, whose first row holds step row0.
+    """
     table = (_CSlave * len(slaves))()
     keep = []
     for i, slave in enumerate(slaves):
@@ -97,7 +113,6 @@ def _c_stepper(slaves, plan, buffer, t0, h, run_steps):
         entry.in_count = count
         entry.out_vrs, entry.out_count, entry.out_index = ctypes.addressof(outputs), len(names), first
     failure = (ctypes.c_long * 3)()
-    base = buffer.ctypes.data
 
     def advance(row0, n_first, n_last):
         status = run_steps(table, len(slaves), base, width, row0, n_first, n_last, t0, h, failure)
@@ -107,11 +122,9 @@ def _c_stepper(slaves, plan, buffer, t0, h, run_steps):
     return advance
 
 
-def _python_stepper(slaves, plan, buffer, t0, h):
-    """advance(row0, n_first, n_last) in Python, when no C compiler is available; None or the failure."""
-    width = buffer.shape[1]
-    base = buffer.ctypes.data
-    flat = (ctypes.c_double * buffer.size).from_address(base)
+def python_stepper(slaves, plan, base, width, rows, t0, h):
+    """advance(row0, n_first, n_last) in Python, the same operations as c_stepper (no C compiler needed)."""
+    flat = (ctypes.c_double * (rows * width)).from_address(base)
     keep = []
     work = []
     for i, slave in enumerate(slaves):
@@ -162,10 +175,11 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
     requested interrupt raises Interrupted after the chunk.
     """
     run_steps = _loop_library()
+    rows, width = buffer.shape
     if run_steps is not None:
-        advance = _c_stepper(slaves, plan, buffer, t0, h, run_steps)
+        advance = c_stepper(slaves, plan, buffer.ctypes.data, width, t0, h, run_steps)
     else:
-        advance = _python_stepper(slaves, plan, buffer, t0, h)
+        advance = python_stepper(slaves, plan, buffer.ctypes.data, width, rows, t0, h)
     bar = None
     if progress and steps:
         from tqdm import tqdm
