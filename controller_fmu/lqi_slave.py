@@ -11,6 +11,7 @@ from auv_cosim.controller_fmu.lqi import LqiLaw
 from auv_cosim.fmi.checks import positive
 from auv_cosim.fmi.description import FmuDescription, boolean_parameter, real_output, real_parameter
 from auv_cosim.fmi.slave import ModelSlave
+from auv_cosim.plant_fmu.auv_plant_slave import AUV_EXPERIMENT
 from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.auv import diving_matrices
 
@@ -53,7 +54,7 @@ FMU = FmuDescription(
                       "fin limit in rad)", positive))
     + plane_input_variables(3)
     + tuple(real_output(name, 0.0, "1", text) for name, text in OUTPUTS.items()),
-    model)
+    model, experiment=AUV_EXPERIMENT)
 
 
 class LqiController(ModelSlave):

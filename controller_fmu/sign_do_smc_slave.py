@@ -1,7 +1,7 @@
 """SignDoSmc FMU: SMC with the sign(sigma) disturbance observer, eqs. (16) + (21)."""
 from auv_cosim.controller_fmu.laws import GAIN_DOMAINS, SignDo
 from auv_cosim.controller_fmu.paper_gains import K1
-from auv_cosim.controller_fmu.smc_slave import SMC_VARIABLES, smc_model
+from auv_cosim.controller_fmu.smc_slave import SMC_EXPERIMENT, SMC_VARIABLES, smc_model
 from auv_cosim.fmi.checks import non_negative
 from auv_cosim.fmi.description import FmuDescription, real_parameter, string_parameter
 from auv_cosim.fmi.slave import ModelSlave
@@ -14,7 +14,7 @@ FMU = FmuDescription(
         string_parameter("gain_domain", "input", "reading of K1: 'input' u_n = -sign(SB) K1 sign(sigma) (K1 in input "
                          "units), 'sigma' u_n = -(SB)^-1 K1 sign(sigma), 'printed' u_n = -K1 sign(sigma) as printed "
                          "(unstable if SB < 0)", GAIN_DOMAINS)),
-    smc_model(lambda p, sb: SignDo(p["K1"], p["gain_domain"], sb)))
+    smc_model(lambda p, sb: SignDo(p["K1"], p["gain_domain"], sb)), experiment=SMC_EXPERIMENT)
 
 
 class SignDoSmc(ModelSlave):

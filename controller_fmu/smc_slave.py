@@ -14,7 +14,10 @@ from auv_cosim.fmi.checks import positive
 from auv_cosim.fmi.description import boolean_parameter, real_output, real_parameter
 from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.auv import diving_matrices
+from auv_cosim.plant_fmu.auv_plant_slave import AUV_EXPERIMENT
 
+# the DefaultExperiment of the SMC FMUs: that of the AUV systems, whose diving plane is their default model
+SMC_EXPERIMENT = AUV_EXPERIMENT
 A_DEFAULT, B_DEFAULT = diving_matrices()  # default nominal model: the AUV diving plane at design speed
 OUTPUTS = {
     "u": "control u = u_eq + u_n (saturated if u_saturation), held until the next sample",

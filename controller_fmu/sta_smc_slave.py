@@ -1,7 +1,7 @@
 """StaSmc FMU: SMC with the super-twisting disturbance observer, eqs. (16) + (31)."""
 from auv_cosim.controller_fmu.laws import DISCRETISATIONS, GAIN_DOMAINS, Sta
 from auv_cosim.controller_fmu.paper_gains import K3, K4
-from auv_cosim.controller_fmu.smc_slave import ANTI_WINDUP, SMC_VARIABLES, smc_model
+from auv_cosim.controller_fmu.smc_slave import ANTI_WINDUP, SMC_EXPERIMENT, SMC_VARIABLES, smc_model
 from auv_cosim.fmi.checks import non_negative
 from auv_cosim.fmi.description import FmuDescription, real_parameter, string_parameter
 from auv_cosim.fmi.slave import ModelSlave
@@ -20,7 +20,8 @@ FMU = FmuDescription(
                          "(2020) with the h of the step just made (sigma gain domain only; the first sample, before "
                          "any step, is the explicit one)", DISCRETISATIONS),
         ANTI_WINDUP),
-    smc_model(lambda p, sb: Sta(p["K3"], p["K4"], p["gain_domain"], sb, p["discretisation"])))
+    smc_model(lambda p, sb: Sta(p["K3"], p["K4"], p["gain_domain"], sb, p["discretisation"])),
+    experiment=SMC_EXPERIMENT)
 
 
 class StaSmc(ModelSlave):

@@ -1,8 +1,8 @@
 """AuvPlant FMU: NPS AUV II steering and diving planes, eqs. (2)-(5), (40)-(47)."""
 from auv_cosim.controller_fmu.paper_gains import SURFACE_Y, SURFACE_Z
 from auv_cosim.fmi.checks import non_negative, non_negative_integer, one_of, open_interval, positive
-from auv_cosim.fmi.description import (FmuDescription, boolean_parameter, integer_parameter, real_input, real_output,
-                                       real_parameter)
+from auv_cosim.fmi.description import (Experiment, FmuDescription, boolean_parameter, integer_parameter, real_input,
+                                       real_output, real_parameter)
 from auv_cosim.fmi.slave import ModelSlave
 from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.auv import AuvPlanesModel, auv_planes
@@ -11,6 +11,9 @@ FIN_RATE_LIMIT = 0.52  # rad/s, 30 deg/s: a common AUV fin-servo slew rate (desi
 # s, fin lag T_delta of Fossen's REMUS 100 model (PythonVehicleSimulator remus100.py, recent versions;
 # early versions had 1.0 s)
 FIN_TIME_CONSTANT = 0.1
+# the paper's AUV runs (section 6, figs. 11-16): 100 s at h = 1e-3 s; also the DefaultExperiment of the FMUs
+# that serve the AUV systems (NpsAuv, OceanCurrent, Reference and the controllers)
+AUV_EXPERIMENT = Experiment(start=0.0, stop=100.0, step=1e-3)
 
 STATES = {
     "v": ("m/s", "sway velocity"), "r": ("rad/s", "yaw rate"), "psi": ("rad", "heading"),
@@ -87,7 +90,7 @@ FMU = FmuDescription(
        real_output("delta_s_applied", 0.0, "rad", _applied("stern plane")),
        real_output("delta_r_saturated", 0.0, "1", _saturated("rudder")),
        real_output("delta_s_saturated", 0.0, "1", _saturated("stern plane"))),
-    model)
+    model, experiment=AUV_EXPERIMENT)
 
 
 class AuvPlant(ModelSlave):

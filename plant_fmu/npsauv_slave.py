@@ -11,7 +11,7 @@ from auv_cosim.fmi.description import (FmuDescription, boolean_parameter, intege
                                        real_parameter, string_parameter)
 from auv_cosim.fmi.slave import ModelSlave
 from auv_cosim.plant_fmu import npsauv
-from auv_cosim.plant_fmu.auv_plant_slave import FIN_RATE_LIMIT, FIN_TIME_CONSTANT
+from auv_cosim.plant_fmu.auv_plant_slave import AUV_EXPERIMENT, FIN_RATE_LIMIT, FIN_TIME_CONSTANT
 
 PLANE_OUTPUTS = {"steering": ("v", "r", "psi"), "diving": ("q", "theta", "z_up")}
 
@@ -111,7 +111,7 @@ FMU = FmuDescription(
     + tuple(real_output(f"{name}_saturated", 0.0, "1", f"1.0 while the {text} deflection limit binds (the command "
                         "held over the last step at or beyond +-fin_limit), else 0.0 (a Real flag); always 0.0 "
                         "without fin_saturation or fin_actuator") for name, text in FINS.items()),
-    model)
+    model, experiment=AUV_EXPERIMENT)
 
 
 class NpsAuv(ModelSlave):

@@ -5,6 +5,7 @@ import math
 from auv_cosim.fmi.checks import non_negative, non_negative_integer, positive
 from auv_cosim.fmi.description import FmuDescription, integer_parameter, real_output, real_parameter, string_parameter
 from auv_cosim.fmi.slave import ModelSlave
+from auv_cosim.plant_fmu.auv_plant_slave import AUV_EXPERIMENT
 from auv_cosim.plant_fmu.current import (PROFILE_NAMES, WATER_PROFILE_NAMES, CurrentModel, current_profile,
                                          water_profile)
 
@@ -81,7 +82,7 @@ FMU = FmuDescription(
     + (real_output("d_y", 0.0, "rad", "steering-plane disturbance d_y at the end of the step"),
        real_output("d_z", 0.0, "rad", "diving-plane disturbance d_z at the end of the step"))
     + tuple(real_output(name, 0.0, unit, f"{text} at the end of the step") for name, unit, text, _ in WATER_CHANNELS),
-    model)
+    model, experiment=AUV_EXPERIMENT)
 
 
 class OceanCurrent(ModelSlave):

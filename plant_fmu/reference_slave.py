@@ -2,6 +2,7 @@
 from auv_cosim.fmi.checks import finite, non_negative, one_of, positive
 from auv_cosim.fmi.description import FmuDescription, integer_parameter, real_output, real_parameter, string_parameter
 from auv_cosim.fmi.slave import ModelSlave
+from auv_cosim.plant_fmu.auv_plant_slave import AUV_EXPERIMENT
 from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.auv import steering_matrices
 from auv_cosim.plant_fmu.reference import (MAX_RECENT_SWITCHES, SETTLED, SHORTEST_PERIOD, SIGNAL_MODES,
@@ -86,7 +87,7 @@ FMU = FmuDescription(
      integer_parameter("depth_sign", 1, "+1 z positive up, -1 NED depth (as in the plant)", one_of(1, -1)))
     + _signal_parameters("heading", "rad") + _signal_parameters("depth", "m")
     + tuple(real_output(name, 0.0, unit, text) for name, (unit, text) in OUTPUTS.items()),
-    model)
+    model, experiment=AUV_EXPERIMENT)
 
 
 class Reference(ModelSlave):

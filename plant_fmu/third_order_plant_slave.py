@@ -1,7 +1,10 @@
 """ThirdOrderPlant FMU: the benchmark plant of eq. (32)."""
-from auv_cosim.fmi.description import FmuDescription, real_input, real_output, real_parameter
+from auv_cosim.fmi.description import Experiment, FmuDescription, real_input, real_output, real_parameter
 from auv_cosim.fmi.slave import ModelSlave
 from auv_cosim.plant_fmu.third_order import X0, ThirdOrderModel
+
+# the paper's benchmark runs (section 3.2.4, figs. 4-9): 40 s at h = 1e-4 s, the step its claims need
+BENCHMARK_EXPERIMENT = Experiment(start=0.0, stop=40.0, step=1e-4)
 
 
 def model(p):
@@ -16,7 +19,7 @@ FMU = FmuDescription(
     + tuple(real_output(f"x{i}", X0[i - 1], "1", f"state x{i} at the end of the step") for i in (1, 2, 3))
     + (real_output("e", 0.0, "1", "true lumped uncertainty e = d (no parametric uncertainty): the d held over the "
                                   "last step (at initialisation: the d set so far)"),),
-    model)
+    model, experiment=BENCHMARK_EXPERIMENT)
 
 
 class ThirdOrderPlant(ModelSlave):

@@ -18,7 +18,12 @@ auv_cosim.plant_fmu.plant, auv_cosim.controller_fmu.controller):
 FMU's inputs and outputs. ``parameters`` maps every parameter name to its value,
 each already checked by its own check. The factory and the model raise ValueError
 naming what is wrong (a combination of parameters, an overflow).
+
+An FMU's ``experiment`` is the DefaultExperiment of its modelDescription.xml: the
+horizon and communication step of the systems it serves, so that an importer given
+the FMU alone (``fmpy.simulate_fmu(path)``, ``fmpy simulate``) runs a meaningful run.
 """
+import math
 from dataclasses import dataclass, field
 
 from auv_cosim.fmi.checks import finite, one_of
@@ -66,12 +71,31 @@ def real_output(name, start, unit, description):
     return Variable(name, "output", "Real", float(start), description, unit)
 
 
+@dataclass(frozen=True)
+class Experiment:
+    """A DefaultExperiment: start and stop time [s] (0 <= start < stop < inf) and communication step [s]
+    (0 < step <= stop - start)."""
+
+    start: float  # [s], >= 0
+    stop: float  # [s], > start, finite
+    step: float  # [s], in (0, stop - start]
+
+    def __post_init__(self):
+        if not (0.0 <= self.start < self.stop < math.inf):
+            raise ValueError(f"experiment start = {self.start!r} s, stop = {self.stop!r} s: "
+                             "need 0 <= start < stop < inf")
+        if not 0.0 < self.step <= self.stop - self.start:
+            raise ValueError(f"experiment step = {self.step!r} s must be in (0, stop - start = "
+                             f"{self.stop - self.start!r}] s")
+
+
 @dataclass(eq=False)
 class FmuDescription:
     """One FMU: its name (the FMU's modelName), one-line summary, role, variables and model factory.
 
     role: "plant", "controller" or "source" (a current or a reference: outputs only).
     model: factory(parameters) -> component model (see the module docstring).
+    experiment: its DefaultExperiment (Experiment: start, stop, step in s), or None for none.
     slave: the FMU's slave class, set when that class is defined (auv_cosim.fmi.slave.ModelSlave).
     """
 
@@ -80,6 +104,7 @@ class FmuDescription:
     role: str
     variables: tuple
     model: object
+    experiment: Experiment = None  # the DefaultExperiment [s]: horizon and step of the systems the FMU serves
     slave: type = field(default=None, repr=False)
 
     def __post_init__(self):

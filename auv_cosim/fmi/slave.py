@@ -16,6 +16,7 @@ from math import isfinite
 from operator import attrgetter
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from auv_cosim.fmi.checks import INF, INPUTS_MUST_BE_FINITE, OVERFLOW, ModelError, finite, require_finite
@@ -77,6 +78,9 @@ class ModelSlave(Fmi2Slave):
         if cls.fmu is None or cls.fmu.name != cls.__name__:
             raise TypeError(f"slave class {cls.__name__} must set fmu to the FmuDescription named {cls.__name__!r}")
         cls.description = cls.fmu.summary
+        experiment = cls.fmu.experiment
+        if experiment is not None:  # pythonfmu writes it to modelDescription.xml
+            cls.default_experiment = DefaultExperiment(experiment.start, experiment.stop, experiment.step)
         cls.fmu.slave = cls
 
     def __init__(self, **kwargs):
