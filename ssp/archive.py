@@ -3,11 +3,19 @@
 Before anything is read from an archive every entry is checked: its path must stay inside
 the extraction folder (no absolute path, drive letter, backslash or '..' component), it must
 be a plain file or folder (no symbolic link or device), appear once, not be encrypted and use
-a compression method zipfile reads; the declared sizes must stay below MAX_UNPACKED and,
-for archives unpacking to more than RATIO_FROM, below MAX_RATIO times the packed size.
-zipfile never returns more than an entry's declared size, so the declared sizes bound the
-memory and disk used.  Our own archives unpack to at most 1.3 MiB at a ratio of at most 3.1
-(an FMU; a whole .ssp is 1.05) and their largest XML file is 30 KiB.
+a compression method zipfile reads; declared sizes above MAX_UNPACKED, or above MAX_RATIO
+times the declared packed size for archives unpacking to more than RATIO_FROM, are refused
+up front.
+
+Declared sizes can lie, and many small FMUs can each stay within them, so the bound that holds
+is a count: every byte unpacked from one opened archive (each FMU copied out of it, every file
+of every FMU extracted, every SSD, SSV and model description read from it) is counted as it is
+produced, in chunks of CHUNK bytes, against one ExtractionBudget per opened archive:
+MAX_RATIO times the archive's size on disk, at least RATIO_FROM, at most MAX_UNPACKED. The
+chunk that would pass the budget is not written. Our own archives unpack, in a run (the reader's
+pass and the master's extraction together), to about 4 times their size (2.3 MiB per 0.85 MiB
+archive); an FMU unpacks at a ratio of at most 3.1, a whole .ssp at 1.05, and their largest XML
+file is 30 KiB.
 
 XML is parsed without DTD loading, entity substitution or network access, and a document
 with a DOCTYPE is refused outright: SSP and FMI files have none, and a DTD is how external
@@ -15,28 +23,31 @@ entities and entity expansion ("billion laughs") get in.  Every error is an SspE
 one-line message names the archive, the entry and the problem.
 """
 import lzma
+import os
 import re
 import shutil
 import stat
 import tempfile
+import weakref
 import zipfile
 import zlib
+from contextlib import contextmanager
 from pathlib import Path
 
 from lxml import etree
 
 MiB = 2**20
-MAX_UNPACKED = 1024 * MiB  # declared total size of the entries of one archive
-MAX_RATIO = 100  # most declared total size per packed byte ...
-RATIO_FROM = 8 * MiB  # ... of an archive unpacking to more than this
-MAX_XML = 16 * MiB  # an SSD or SSV file read into memory; the prolog of a modelDescription.xml
+MAX_UNPACKED = 1024 * MiB  # bytes [B]: the most one opened archive may unpack in total (declared or counted)
+MAX_RATIO = 100  # unpacked bytes per packed byte, 1 to inf: the most an archive may unpack ...
+RATIO_FROM = 8 * MiB  # bytes [B]: ... once it unpacks to more than this
+MAX_XML = 16 * MiB  # bytes [B]: an SSD, SSV or modelDescription.xml read into memory
 MODEL_DESCRIPTION = "modelDescription.xml"
 # The binary is binaries/<platform>/<modelIdentifier>.so: no separator, no "..", nothing but a plain name
 MODEL_IDENTIFIER = re.compile(r"(?!\.\.?$)[A-Za-z0-9_.-]+")
 SAFE_XML = dict(resolve_entities=False, no_network=True, load_dtd=False)
 READABLE_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA)
 ENCRYPTED_FLAG = 0x1
-_CHUNK = 64 * 1024
+CHUNK = 64 * 1024  # bytes [B] unpacked and counted at a time
 _DRIVE = re.compile(r"[A-Za-z]:")
 _UNREADABLE = (zipfile.BadZipFile, zlib.error, lzma.LZMAError, EOFError, OSError)
 _UNITS = ((2**30, "GiB"), (2**20, "MiB"), (2**10, "KiB"))
@@ -44,6 +55,56 @@ _UNITS = ((2**30, "GiB"), (2**20, "MiB"), (2**10, "KiB"))
 
 class SspError(ValueError):
     """A malformed, hostile or unsupported system; the message names the offending file and part."""
+
+
+class ExtractionBudget:
+    """The bytes one opened archive may unpack, counted as they are produced (not as the archive declares).
+
+    limit: MAX_RATIO times the archive's size on disk, at least RATIO_FROM, at most MAX_UNPACKED.
+    """
+
+    def __init__(self, label, packed):
+        self.label = label  # the archive, in messages
+        self.packed = packed  # bytes [B] of the archive on disk, >= 0
+        self.limit = min(MAX_UNPACKED, max(RATIO_FROM, MAX_RATIO * packed))  # bytes [B] it may unpack
+        self.used = 0  # bytes [B] unpacked so far, 0 to limit
+
+    def describe(self):
+        return (f"the budget of {self.label}: {_size(self.limit)} ({MAX_RATIO} times its {_size(self.packed)} "
+                f"on disk, at least {_size(RATIO_FROM)}, at most {_size(MAX_UNPACKED)})")
+
+    def spend(self, count, what):
+        """Count count more bytes unpacked for what; SspError, before they are used, if they pass the budget."""
+        if self.used + count > self.limit:
+            raise SspError(f"{what}: unpacking stopped at {_size(self.used + count)}, past {self.describe()}")
+        self.used += count
+
+
+_BUDGETS = weakref.WeakKeyDictionary()  # opened ZipFile -> its ExtractionBudget
+
+
+def budget_of(archive, label):
+    """The ExtractionBudget of an opened archive (one per ZipFile object, made on first use)."""
+    budget = _BUDGETS.get(archive)
+    if budget is None:
+        budget = _BUDGETS[archive] = ExtractionBudget(label, _size_on_disk(archive))
+    return budget
+
+
+def _size_on_disk(archive):
+    """Bytes of the file an opened ZipFile reads: its real size, whatever its directory declares."""
+    stream = archive.fp
+    position = stream.tell()
+    size = stream.seek(0, os.SEEK_END)
+    stream.seek(position)
+    return size
+
+
+def _copy_counted(stream, out, budget, what):
+    """Copy stream to out in chunks, each counted against budget before it is written."""
+    while chunk := stream.read(CHUNK):
+        budget.spend(len(chunk), what)
+        out.write(chunk)
 
 
 def _size(count):
@@ -130,26 +191,39 @@ def parse_xml(data, what):
 
 
 def read_xml(archive, name, label):
-    """Root element of the XML entry name of a checked archive named label; at most MAX_XML bytes are read."""
+    """Root element of the XML entry name of a checked archive named label; at most MAX_XML bytes are read,
+    counted against the archive's budget as they are unpacked."""
     what = f"{label}: {name}"
     info = archive.getinfo(name)
     if info.file_size > MAX_XML:
         raise SspError(f"{what} is {_size(info.file_size)}, more than the {_size(MAX_XML)} allowed for an XML file")
+    return parse_xml(_read_counted(archive, info, budget_of(archive, label), what), what)
+
+
+def _read_counted(archive, info, budget, what):
+    """The bytes of entry info, unpacked chunk by chunk against budget; SspError past MAX_XML bytes."""
+    data = bytearray()
     try:
-        data = archive.read(info)
+        with archive.open(info) as stream:
+            while chunk := stream.read(CHUNK):
+                budget.spend(len(chunk), what)
+                data += chunk
+                if len(data) > MAX_XML:
+                    raise SspError(f"{what} unpacks to more than the {_size(MAX_XML)} allowed for an XML file")
     except _UNREADABLE as error:
         raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
-    return parse_xml(data, what)
+    return bytes(data)
 
 
-def _check_model_description(fmu, what):
+def _check_model_description(fmu, budget, what):
     """Parse modelDescription.xml up to its root start tag, which follows any DOCTYPE, and refuse a DOCTYPE."""
     what = f"{what}: {MODEL_DESCRIPTION}"
     parser = etree.XMLPullParser(events=("start",), **SAFE_XML)
     fed = 0
     try:
         with fmu.open(MODEL_DESCRIPTION) as stream:
-            while chunk := stream.read(_CHUNK):
+            while chunk := stream.read(CHUNK):
+                budget.spend(len(chunk), what)
                 parser.feed(chunk)
                 for _, root in parser.read_events():
                     _refuse_doctype(root, what)
@@ -164,7 +238,7 @@ def _check_model_description(fmu, what):
         raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
 
 
-def _extract(fmu, entries, target, what):
+def _extract(fmu, entries, target, budget, what):
     for info, parts in entries:
         path = target.joinpath(*parts)
         try:
@@ -173,46 +247,81 @@ def _extract(fmu, entries, target, what):
             else:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 with fmu.open(info) as stream, open(path, "xb") as out:
-                    shutil.copyfileobj(stream, out)
+                    _copy_counted(stream, out, budget, f"{what}: entry {info.filename!r}")
         except _UNREADABLE as error:
             raise SspError(f"{what}: entry {info.filename!r} cannot be extracted: {_one_line(error)}") from None
 
 
-def extract_fmu(archive: zipfile.ZipFile, member: str, target: Path, label: str) -> Path:
-    """Extract the FMU stored as member of archive into the new folder target; returns target.
+@contextmanager
+def _opened_fmu(archive, member, label):
+    """(the FMU stored as member of archive, opened and checked, its checked entries, the archive's budget).
 
-    The FMU is checked like any archive (checked_entries), and its modelDescription.xml must
-    have no DOCTYPE, since fmpy parses it with entity substitution on.  label names archive
-    in messages, which read "<label>: <member>...: <problem>".  On error target is removed.
+    The FMU is copied out of archive into a temporary file, counted against the budget of archive;
+    its entries are checked like any archive's (checked_entries), and its modelDescription.xml must
+    be there and have no DOCTYPE, since fmpy parses it with entity substitution on.
     """
     what = f"{label}: {member}"
-    target = Path(target)
     try:
         info = archive.getinfo(member)
     except KeyError:
         raise SspError(f"{what}: no such entry in the archive") from None
     _check_sizes(info.file_size, info.compress_size, what)
+    budget = budget_of(archive, label)
     with tempfile.TemporaryFile() as copy:
         try:
             with archive.open(info) as stream:
-                shutil.copyfileobj(stream, copy)
+                _copy_counted(stream, copy, budget, what)
         except _UNREADABLE as error:
             raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
         if not zipfile.is_zipfile(copy):
             raise SspError(f"{what} is not an FMU (not a ZIP file)")
         with open_archive(copy, what) as fmu:
             entries = checked_entries(fmu, what)
-            if MODEL_DESCRIPTION not in fmu.namelist():
+            if MODEL_DESCRIPTION not in fmu.NameToInfo:
                 raise SspError(f"{what} has no {MODEL_DESCRIPTION}")
-            _check_model_description(fmu, what)
-            target.mkdir(parents=True)
-            try:
-                _extract(fmu, entries, target, what)
-                check_fmu_files(target, what)
-            except BaseException:
-                shutil.rmtree(target, ignore_errors=True)
-                raise
+            _check_model_description(fmu, budget, what)
+            yield fmu, entries, budget
+
+
+def extract_fmu(archive: zipfile.ZipFile, member: str, target: Path, label: str) -> Path:
+    """Extract the FMU stored as member of archive into the new folder target; returns target.
+
+    Every byte copied and extracted counts against the budget of archive (budget_of), shared by
+    every FMU extracted from it and every file read from it. label names archive in messages,
+    which read "<label>: <member>...: <problem>". On error target is removed.
+    """
+    what = f"{label}: {member}"
+    target = Path(target)
+    with _opened_fmu(archive, member, label) as (fmu, entries, budget):
+        target.mkdir(parents=True)
+        try:
+            _extract(fmu, entries, target, budget, what)
+            check_fmu_files(target, what)
+        except BaseException:
+            shutil.rmtree(target, ignore_errors=True)
+            raise
     return target
+
+
+def fmu_model_description(archive, member, label):
+    """fmpy's ModelDescription of the FMU stored as member of archive, read without extracting the FMU
+    (its copy and its modelDescription.xml count against the budget of archive, as in extract_fmu)."""
+    what = f"{label}: {member}"
+    with _opened_fmu(archive, member, label) as (fmu, _, budget), tempfile.TemporaryDirectory() as folder:
+        data = _read_counted(fmu, fmu.getinfo(MODEL_DESCRIPTION), budget, f"{what}: {MODEL_DESCRIPTION}")
+        path = Path(folder) / MODEL_DESCRIPTION
+        path.write_bytes(data)
+        return _read_model_description(str(path), what)
+
+
+def _read_model_description(path, what):
+    from fmpy import read_model_description
+
+    try:
+        return read_model_description(path, validate=False)
+    except Exception as error:  # fmpy raises what its parser meets: one line naming the file instead
+        raise SspError(f"{what}: {MODEL_DESCRIPTION} is not a model description fmpy can read: "
+                       f"{_one_line(error)}") from None
 
 
 def check_fmu_files(folder, what):
@@ -220,13 +329,8 @@ def check_fmu_files(folder, what):
     cannot read, an FMI 2.0 FMU without a GUID, a modelIdentifier that is no plain file name (its binary
     would be loaded from outside binaries/<platform>/), or a co-simulation binary missing for this platform."""
     import fmpy
-    from fmpy import read_model_description
 
-    try:
-        md = read_model_description(str(folder), validate=False)
-    except Exception as error:  # fmpy raises what its parser meets: one line naming the file instead
-        raise SspError(f"{what}: {MODEL_DESCRIPTION} is not a model description fmpy can read: "
-                       f"{_one_line(error)}") from None
+    md = _read_model_description(str(folder), what)
     if md.fmiVersion == "2.0" and not md.guid:
         raise SspError(f"{what}: {MODEL_DESCRIPTION} has no guid")
     if md.coSimulation is None:

@@ -10,10 +10,20 @@ libcosim and Ecos; see their readers' behaviour below):
 - Inside the System: Elements, then Connections (the system itself has no
   Connectors and no ParameterBindings; inside each Component: Connectors, then
   ParameterBindings, as the XSD orders them).
-- Every Component lists every variable of its FMU as a Connector, typed
-  (``ssc:Real`` with the FMU's unit, ``ssc:Integer``, ``ssc:Boolean``, ``ssc:String``)
-  and with ``kind`` equal to the variable's causality (input, output, parameter).
-  The units used are defined once in ``ssd:Units``.
+- Every Component lists as Connectors every parameter of its FMU and those of its inputs
+  and outputs that a connection joins, typed (``ssc:Real`` with a unit, ``ssc:Integer``,
+  ``ssc:Boolean``, ``ssc:String``) and with ``kind`` equal to the variable's causality
+  (input, output, parameter). Inputs and outputs that nothing connects are left out:
+  fmpy's SSP runner (fmpy.ssp.simulation, 0.3.32) wires every input connector it finds no
+  connection for to the last source it found; the master records every output of the
+  FMU whatever the SSD lists, and libcosim and Ecos set parameters and read outputs by the
+  FMU's variable names.
+- A connector's unit is its FMU variable's, except where a connection joins a generic
+  (dimensionless, "1") variable to a variable with a dimension: the generic connector
+  then says the unit of the other end (a controller's x1 on the diving plane is rad/s,
+  its u rad; the benchmark plant's d is the current's rad), which the reader's unit
+  check accepts without conversion (auv_cosim.ssp.units). The units used are defined
+  once in ``ssd:Units``.
 - Parameters are bound per Component by ONE ParameterBinding holding an inline
   ``ssv:ParameterSet`` named :data:`PARAMETER_SET`. Inline rather than a .ssv
   under resources/: all three readers load both forms identically (libcosim's
@@ -118,15 +128,21 @@ def _value_text(fmu, name, kind, value):
     return str(value)
 
 
-def _component(elements, component):
+def _component(elements, component, connector_units):
+    """The ssd:Component of a component of the table; connector_units: {(component, connector): unit} of the
+    connected inputs and outputs (connector_units), the only inputs and outputs listed."""
     interface = fmu_interface(component.fmu)
     node = _sub(elements, "ssd", "Component", name=component.name, source=component.source)
     connectors = _sub(node, "ssd", "Connectors")
     for name, (causality, kind, unit) in interface.items():
-        if causality not in ("input", "output", "parameter"):
+        if causality == "parameter":
+            written = unit
+        elif causality in ("input", "output") and (component.name, name) in connector_units:
+            written = connector_units[(component.name, name)]
+        else:
             continue
         connector = _sub(connectors, "ssd", "Connector", name=name, kind=causality)
-        _sub(connector, "ssc", kind, **({"unit": unit} if unit else {}))
+        _sub(connector, "ssc", kind, **({"unit": written} if written else {}))
     if component.parameters:
         binding = _sub(_sub(node, "ssd", "ParameterBindings"), "ssd", "ParameterBinding")
         parameter_set = _sub(_sub(binding, "ssd", "ParameterValues"), "ssv", "ParameterSet",
@@ -148,23 +164,49 @@ def _check_connection(system, start, start_connector, end, end_connector):
                               f"of {system.component(element).fmu}")
 
 
+def _generic(unit):
+    """True for a dimensionless unit ("1"): the unit of the project's plane-agnostic variables."""
+    return unit is not None and fmu_build.BASE_UNITS[unit] == {}
+
+
+def connector_units(system):
+    """{(component, connector): unit} of every connected input and output of a system: the FMU variable's
+    unit, or, for a generic variable joined to one with a dimension, that variable's unit."""
+    fmus = {c.name: c.fmu for c in system.components}
+    found = {}
+    for start, start_connector, end, end_connector in system.connections:
+        _check_connection(system, start, start_connector, end, end_connector)
+        ends = ((start, start_connector), (end, end_connector))
+        start_unit, end_unit = (fmu_interface(fmus[e])[c][2] for e, c in ends)
+        if _generic(start_unit) and not _generic(end_unit):
+            start_unit = end_unit
+        elif _generic(end_unit) and not _generic(start_unit):
+            end_unit = start_unit
+        for key, unit in zip(ends, (start_unit, end_unit)):
+            if found.setdefault(key, unit) != unit:
+                raise SystemStructureError(f"system {system.name!r}: {key[0]}.{key[1]} is connected to units "
+                                           f"{found[key]!r} and {unit!r}")
+    return found
+
+
 def system_document(system):
     """The SystemStructureDescription element of one system of the table."""
     root = etree.Element(_tag("ssd", "SystemStructureDescription"), nsmap=NAMESPACES,
                          name=system.name, version="1.0", generationTool="auv-cosim")
     node = _sub(root, "ssd", "System", name=system.name, description=system.description)
     elements = _sub(node, "ssd", "Elements")
+    units = connector_units(system)
     for component in system.components:
-        _component(elements, component)
+        _component(elements, component, units)
     connections = _sub(node, "ssd", "Connections")
     for start, start_connector, end, end_connector in system.connections:
-        _check_connection(system, start, start_connector, end, end_connector)
         _sub(connections, "ssd", "Connection", startElement=start, startConnector=start_connector,
              endElement=end, endConnector=end_connector)
-    units = sorted({fmu_interface(c.fmu)[name][2] for c in system.components for name in fmu_interface(c.fmu)}
-                   - {None})
+    parameter_units = {unit for c in system.components for causality, _, unit in fmu_interface(c.fmu).values()
+                       if causality == "parameter"}
+    used = sorted((parameter_units | set(units.values())) - {None})
     unit_definitions = _sub(root, "ssd", "Units")
-    for unit in units:
+    for unit in used:
         _sub(_sub(unit_definitions, "ssc", "Unit", name=unit), "ssc", "BaseUnit", **fmu_build.BASE_UNITS[unit])
     experiment = _sub(root, "ssd", "DefaultExperiment",
                       startTime=repr(float(system.start_time)), stopTime=repr(float(system.stop_time)))
