@@ -1,0 +1,136 @@
+"""The native FMUs against the pythonfmu FMUs: the same model description, and the same numbers bit for bit,
+FMU by FMU with the same recorded inputs, and system by system through the project's master."""
+import math
+import random
+import struct
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+
+from auv_cosim.build.native import GENERATION_TOOL, native_fmus
+from auv_cosim.master import simulate
+from tests.native_support import Driven, native_folder, recorded_inputs, run
+
+NATIVE = tuple(native_fmus())
+BENCHMARK = {"A11": 0.0, "A12": 1.0, "A13": 0.0, "A21": 0.0, "A22": 0.0, "A23": 1.0, "A31": 0.0, "A32": 0.0,
+             "A33": 0.0, "B1": 0.0, "B2": 0.0, "B3": 1.0, "S1": 1.0, "S2": 0.96, "S3": 0.2}
+LIMITED = {"u_saturation": True, "u_limit": 0.3}
+CASES = {  # FMU -> parameter sets, each run with recorded inputs in both variants
+    "ThirdOrderPlant": [{}, {"x1_0": -0.3, "x2_0": 2.5, "x3_0": 1e-3}],
+    "OceanCurrent": [
+        {},
+        {"profile_y": "fast1", "profile_z": "fast2", "Vc_profile": "slow", "beta_c_profile": "sine",
+         "wc_profile": "benchmark_fast"},
+        {"profile_y": "sine", "bias_y": 0.1, "amplitude_y": 0.7, "omega_y": 3.0, "phase_y": 1.0, "profile_z": "none"},
+        {"profile_y": "gauss_markov", "profile_z": "gauss_markov", "gm_sample_time": 0.013, "gm_limit": 0.2,
+         "seed": 0, "Vc_profile": "gauss_markov", "beta_c_profile": "gauss_markov", "wc_profile": "gauss_markov"},
+        {"profile_y": "gauss_markov", "seed": 2 ** 31 - 1, "gm_std": 0.5, "gm_time_constant": 0.7,
+         "gm_sample_time": 0.004},
+    ],
+    "SignDoSmc": [{}, {"gain_domain": "sigma", **LIMITED}, {"gain_domain": "printed", **BENCHMARK, "K1": 2.0}],
+    "UdeSmc": [{}, LIMITED, {**LIMITED, "anti_windup": False}, BENCHMARK],
+    "StaSmc": [{}, {"discretisation": "implicit"}, {"discretisation": "implicit", **LIMITED},
+               {"gain_domain": "input", **LIMITED, "anti_windup": False}, {"gain_domain": "printed", **BENCHMARK}],
+}
+H = 1e-2  # s
+
+
+@pytest.fixture(scope="module")
+def native(fmu_dir):
+    return native_folder(fmu_dir)
+
+
+def _bits(rows):
+    return [struct.pack(f"{len(row)}d", *row) for row in rows]
+
+
+def _description(path):
+    with zipfile.ZipFile(path) as archive:
+        return ET.fromstring(archive.read("modelDescription.xml"))
+
+
+@pytest.mark.parametrize("fmu", NATIVE)
+def test_the_model_description_is_the_pythonfmu_ones_but_for_guid_tool_and_sources(fmu_dir, native, fmu):
+    python, native_root = _description(fmu_dir / f"{fmu}.fmu"), _description(native / f"{fmu}.fmu")
+    assert native_root.get("generationTool") == GENERATION_TOOL and native_root.get("guid") != python.get("guid")
+    sources = native_root.find("CoSimulation").find("SourceFiles")
+    with zipfile.ZipFile(native / f"{fmu}.fmu") as archive:
+        assert {f"sources/{f.get('name')}" for f in sources} <= set(archive.namelist())
+        assert f"binaries/linux64/{fmu}.so" in archive.namelist()
+    native_root.find("CoSimulation").remove(sources)
+    for root in (python, native_root):
+        for attribute in ("guid", "generationTool"):
+            del root.attrib[attribute]
+        for element in root.iter():
+            element.text = element.tail = None
+    assert ET.tostring(native_root) == ET.tostring(python)
+
+
+@pytest.mark.parametrize("fmu, case", [(fmu, i) for fmu in NATIVE for i in range(len(CASES[fmu]))])
+def test_both_variants_give_the_same_outputs_bit_for_bit(fmu_dir, native, fmu, case):
+    parameters = CASES[fmu][case]
+    count = len(Driven(native / f"{fmu}.fmu").names("input"))
+    inputs = recorded_inputs(count, 1500, seed=case) if count else [[]] * 1500
+    python = run(fmu_dir / f"{fmu}.fmu", parameters, inputs, H, start=-0.05)
+    native_rows = run(native / f"{fmu}.fmu", parameters, inputs, H, start=-0.05)
+    assert len(python) == len(native_rows) == 1501
+    assert _bits(native_rows) == _bits(python)
+
+
+def test_the_plant_follows_a_changing_step_size_bit_for_bit(fmu_dir, native):
+    """Each new step size recomputes the zero-order-hold map (the pure-Python expm, mirrored)."""
+    rng = random.Random(4)
+    steps = [rng.choice((1e-4, 1e-3, 0.0137, 0.5, 3.0)) for _ in range(300)]
+    commands = [rng.uniform(-1, 1) for _ in steps]
+    rows = {}
+    for variant, path in (("python", fmu_dir / "ThirdOrderPlant.fmu"), ("native", native / "ThirdOrderPlant.fmu")):
+        driven = Driven(path, variant)
+        driven.initialise()
+        t, rows[variant] = 0.0, []
+        for h, u in zip(steps, commands):
+            driven.fmu.setReal([driven.vr("u"), driven.vr("d")], [u, 0.25])
+            driven.fmu.doStep(t, h)
+            t += h
+            rows[variant].append(driven.outputs())
+        driven.free()
+    assert _bits(rows["native"]) == _bits(rows["python"])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 12345, 2 ** 31 - 1])
+def test_the_gauss_markov_current_is_cpythons_gauss_stream(native, seed):
+    """At t = n Ts the output is mean + c_n of c_0 = 0, c_{n+1} = clamp(a c_n + std sqrt(1 - a^2) w_n, +-limit),
+    w_n the stream of random.Random(seed).gauss(0, 1) (CPython's Mersenne Twister and gauss, the second
+    value of each pair cached), a = exp(-Ts / time_constant): computed here with CPython's own generator."""
+    mean, std, time_constant, limit, sample_time = 0.1, 0.3, 2.0, 0.45, 1.0
+    parameters = {"profile_y": "gauss_markov", "gm_mean": mean, "gm_std": std, "gm_time_constant": time_constant,
+                  "gm_limit": limit, "gm_sample_time": sample_time, "seed": seed}
+    rows = run(native / "OceanCurrent.fmu", parameters, [[]] * 500, h=sample_time)
+    generator = random.Random(seed)
+    a = math.exp(-sample_time / time_constant)
+    gain = std * math.sqrt(1.0 - a * a)
+    c, expected = 0.0, []
+    for _ in range(501):
+        expected.append(mean + c)
+        c = min(limit, max(-limit, a * c + gain * generator.gauss(0.0, 1.0)))
+    assert [row[0] for row in rows] == expected
+
+
+def _native_systems(native):
+    return sorted(path.stem for path in native.glob("*.ssp"))
+
+
+def test_every_benchmark_system_has_a_native_variant(native):
+    assert _native_systems(native) == [f"benchmark-{current}-{controller}" for current in ("fast", "slow")
+                                       for controller in ("signdo", "sta", "ude")]
+
+
+@pytest.mark.parametrize("system", ["benchmark-fast-signdo", "benchmark-fast-sta", "benchmark-fast-ude",
+                                    "benchmark-slow-signdo", "benchmark-slow-sta", "benchmark-slow-ude"])
+def test_every_native_system_gives_every_column_bit_for_bit(fmu_dir, native, system):
+    python = simulate(fmu_dir / f"{system}.ssp", stop_time=8.0)
+    native_table = simulate(native / f"{system}.ssp", stop_time=8.0)
+    assert python.dtype.names == native_table.dtype.names and len(python) == 80001
+    for column in python.dtype.names:
+        assert np.array_equal(python[column].view(np.uint64), native_table[column].view(np.uint64)), column
