@@ -3,12 +3,15 @@
 Exit codes: 0 done; 1 a run or build failed (an FMU reported an error, ...);
 2 bad input: a command-line error (with the usage), a malformed system file, or a design
 specification that is malformed or does not fit the fins (auv_cosim.design.errors.DesignError), a
-sweep specification that does not fit the system (auv_cosim.study.sweep.SweepError);
-130 interrupted.
+sweep specification that does not fit the system (auv_cosim.study.sweep.SweepError), an output
+path `run` must not write (a folder, its input, too long a name, more than the free disk);
+130 interrupted (SIGINT); `run` also stops cleanly on SIGTERM (143) and SIGHUP (129), 128 + the signal.
 """
 import argparse
+import contextlib
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -59,25 +62,36 @@ def _list(args):
 
 
 def _run(args):
-    """`auv-cosim run`: stream the results to the CSV (and draw the PNG), print a one-line summary."""
+    """`auv-cosim run`: stream the results to the CSV (and draw the PNG), print a one-line summary.
+
+    Both output paths are checked before the run (auv_cosim.master.recorders.check_output); a stop signal
+    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot.
+    """
     from auv_cosim.master import resolve_system, simulate_to_csv
+    from auv_cosim.master.recorders import check_output
+    from auv_cosim.master.stops import StopRequests
     from auv_cosim.plotting import plot, read_layout
 
-    path = resolve_system(args.system, args.fmus)
-    name = path.stem
-    out = args.out or Path("results") / f"{name}.csv"
-    layout = read_layout(path) if args.plot else None  # the archive's plot description, or the default
-    began = time.perf_counter()
-    rows, last_time, table = simulate_to_csv(path, out, stop_time=args.stop_time, step=args.step,
-                                             coupling=args.coupling, fmus_dir=args.fmus, progress=True,
-                                             keep=layout.columns_for if layout else None)
-    wall = time.perf_counter() - began
-    written = [str(out)]
-    if args.plot:
-        written.append(str(plot(table, args.plot, f"{name} ({args.coupling})", layout)))
-    steps = rows - 1
-    print(f"{name}: {steps} steps ({args.coupling}) to t = {last_time:g} s in {wall:.2f} s wall; "
-          f"wrote {', '.join(written)}")
+    with StopRequests() as stops:
+        path = resolve_system(args.system, args.fmus)
+        name = path.stem
+        out = args.out or Path("results") / f"{name}.csv"
+        if args.plot:
+            check_output(args.plot, [path, out], "plot")
+        layout = read_layout(path) if args.plot else None  # the archive's plot description, or the default
+        stops.check("while reading the system file")
+        began = time.perf_counter()
+        rows, last_time, table = simulate_to_csv(path, out, stop_time=args.stop_time, step=args.step,
+                                                 coupling=args.coupling, fmus_dir=args.fmus, progress=True,
+                                                 keep=layout.columns_for if layout else None)
+        wall = time.perf_counter() - began
+        written = [str(out)]
+        if args.plot:
+            stops.check(f"before the plot; the {rows} rows up to t = {last_time!r} are in {out}")
+            written.append(str(plot(table, args.plot, f"{name} ({args.coupling})", layout)))
+        steps = rows - 1
+        print(f"{name}: {steps} steps ({args.coupling}) to t = {last_time:g} s in {wall:.2f} s wall; "
+              f"wrote {', '.join(written)}")
 
 
 def _report(args):
@@ -214,17 +228,32 @@ def parser():
 
 
 def main(argv=None):
+    commands = parser()
+    args = commands.parse_args(argv)
+    with _stop_requests(args.command):
+        return _handle(commands, args)
+
+
+def _stop_requests(command):
+    """For `run`, the stop signals recorded from here until its message is printed (auv_cosim.master.stops)."""
+    if command != "run":
+        return contextlib.nullcontext()
+    from auv_cosim.master.stops import StopRequests
+
+    return StopRequests()
+
+
+def _handle(commands, args):
+    """Run the command; its exit code, with one line on stderr for any failure."""
     from auv_cosim.design.errors import DesignError
     from auv_cosim.master import UnknownSystem
     from auv_cosim.ssp.reader import SspError
 
-    commands = parser()
-    args = commands.parse_args(argv)
     try:
         args.handler(args)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are
-        print(f"auv-cosim {args.command}: {error or 'interrupted'}", file=sys.stderr)
-        return 130
+        print(f"auv-cosim {args.command}: {str(error) or 'interrupted'}", file=sys.stderr)
+        return 128 + getattr(error, "signum", signal.SIGINT)
     except UnknownSystem as error:  # a command-line error: the usage, then the message
         if os.environ.get("AUV_COSIM_TRACEBACK"):
             raise

@@ -1,4 +1,6 @@
-"""The master's errors: a failed run, an interrupted one, an unknown system name."""
+"""The master's errors: a failed run, an interrupted one, an unknown system name, an output it will not write."""
+import signal
+
 from auv_cosim.ssp.reader import SspError
 
 
@@ -7,13 +9,24 @@ class UnknownSystem(SspError):
 
 
 
-class Interrupted(KeyboardInterrupt):
-    """The user interrupted the run (SIGINT); it stopped after a whole chunk of steps.
+class OutputError(SspError):
+    """An output file the run must not or could not write (a folder, one of its inputs, a file name too long for
+    the file system, more than the free disk), found before the run starts."""
 
-    partial: the rows up to there (set by simulate()).
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop signal ended the run where nothing was half-done: SIGINT (Ctrl-C), SIGTERM or SIGHUP (a
+    scheduler, a closed terminal), acted on between two chunks of steps or two stages of setting the run up.
+
+    signum: the signal (the first one, when several arrived); partial: the rows up to there (set by simulate()).
     """
 
     partial = None
+
+    def __init__(self, message, signum=signal.SIGINT):
+        super().__init__(message)
+        self.signum = signum
 
 
 
@@ -24,5 +37,4 @@ class CosimError(RuntimeError):
     """
 
     partial = None
-
 

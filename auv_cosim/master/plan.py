@@ -40,14 +40,44 @@ def grid(structure, stop_time, step):
     return start, float(h), steps
 
 
+def column_name(component, variable):
+    """The result column of a component's variable: "<component>.<variable>", the component quoted when its
+    name holds a "." or a '"' ('"c.a".b', each '"' in it doubled), so every name splits back one way only
+    (split_column): component c's variable a.b is c.a.b, component c.a's variable b is "c.a".b."""
+    if "." in component or '"' in component:
+        return '"' + component.replace('"', '""') + '".' + variable
+    return f"{component}.{variable}"
+
+
+def split_column(name):
+    """(component, variable) of a column name written by column_name; SspError when it is none."""
+    if not name.startswith('"'):
+        component, dot, variable = name.partition(".")
+        if not dot:
+            raise SspError(f"output {name!r} is not <component>.<variable>")
+        return component, variable
+    k = 1
+    while True:
+        k = name.find('"', k)
+        if k < 0:
+            raise SspError(f"output {name!r}: the quoted component name has no closing quote")
+        if name.startswith('""', k):
+            k += 2
+            continue
+        break
+    if not name.startswith('".', k):
+        raise SspError(f"output {name!r}: a quoted component name must be followed by '.' and the variable")
+    return name[1:k].replace('""', '"'), name[k + 2:]
+
+
 def outputs_wanted(slaves, outputs):
-    """[(slave index, variable name)] of the recorded outputs, in result-column order."""
+    """[(slave index, variable name)] of the recorded outputs, in result-column order; outputs: column names."""
     index = {s.name: i for i, s in enumerate(slaves)}
     if outputs is None:
         return [(i, name) for i, s in enumerate(slaves) for name in s.outputs]
     chosen = []
     for full in outputs:
-        owner, _, name = str(full).partition(".")
+        owner, name = split_column(str(full))
         if owner not in index:
             raise SspError(f"output {full!r}: unknown component {owner!r} (components: {', '.join(index)})")
         slave = slaves[index[owner]]

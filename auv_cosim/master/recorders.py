@@ -10,13 +10,22 @@ simulate() keeps the rows in a TableRecorder, simulate_to_csv() streams them wit
 may pass its own recorders to auv_cosim.master.run.run_system (e.g. auv_cosim.plotting's).
 """
 import csv
+import io
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from auv_cosim.master.errors import OutputError
 from auv_cosim.ssp.reader import SspError
+
+NAME_MAX = 255  # bytes in one file name where the file system does not say (ext4, XFS, Btrfs, APFS, NTFS)
+VALUE_BYTES = 25  # bytes of one CSV value at most: repr of a double takes at most 24 characters (sign, 17
+#                   digits, point, "e-308": "-2.2250738585072014e-308"), then a comma or the newline
+PARTIAL_SUFFIX = ".partial"
+RANDOM_LETTERS = 8  # the random part of a tempfile.mkstemp name
 
 
 class Recorder:
@@ -78,8 +87,9 @@ class TableRecorder(Recorder):
 class CsvRecorder(Recorder):
     """Streams the rows to a temporary file beside path; close() renames it into place.
 
-    The header is time, then <component>.<variable>; every value is written as the
-    shortest text that reads back to the same double.
+    The header is time, then the column names (auv_cosim.master.plan.column_name); every value is written
+    as the shortest text that reads back to the same double. open() refuses a file that would need more
+    than the free disk (csv_bytes).
     """
 
     def __init__(self, path):
@@ -89,11 +99,19 @@ class CsvRecorder(Recorder):
 
     def open(self, names, columns, steps):
         self.columns = columns
+        header = _header_line(names)
+        folder = _existing_folder(self.path.parent)
+        need, free = csv_bytes(steps + 1, len(names) + 1, header), shutil.disk_usage(folder).free
+        if need > free:
+            raise OutputError(f"results file {self.path}: {steps + 1} rows of {len(names) + 1} columns need up to "
+                              f"{_size(need)} ({VALUE_BYTES} bytes a value at most), more than the {_size(free)} "
+                              f"free in {folder}: shorten the run or free the disk")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".partial")
+        prefix = _temporary_prefix(self.path.name, _name_max(self.path.parent))
+        handle, temporary = tempfile.mkstemp(dir=self.path.parent, prefix=prefix, suffix=PARTIAL_SUFFIX)
         self.temporary = Path(temporary)
         self.file = os.fdopen(handle, "w", newline="")
-        csv.writer(self.file, lineterminator="\n").writerow(["time", *names])
+        self.file.write(header)
 
     def write(self, first, times, values):
         block = np.column_stack((times, values[:, self.columns])).tolist()
@@ -114,6 +132,79 @@ class CsvRecorder(Recorder):
         if self.file is not None:
             self.file.close()
             self.temporary.unlink(missing_ok=True)
+
+
+def csv_bytes(rows, columns, header):
+    """Upper bound of the bytes of a CSV of rows x columns values (VALUE_BYTES each) under the header line."""
+    return rows * columns * VALUE_BYTES + len(header.encode("utf-8"))
+
+
+def _size(count):
+    """A byte count for a message: in GB (1e9 bytes) from 0.1 GB, else in bytes."""
+    return f"{count / 1e9:.1f} GB" if count >= 1e8 else f"{count} bytes"
+
+
+def check_output(path, inputs=(), role="results file"):
+    """Refuse (OutputError) an output path before a run: a folder, one of the inputs (also through a symbolic
+    or a hard link: the same device and inode), a name longer than the file system allows, a parent that is
+    no writable folder. role names the output in the message."""
+    path = Path(path)
+    folder = _existing_folder(path.parent)
+    if not folder.is_dir():
+        raise OutputError(f"{role} {path}: {folder} is a file, not a folder")
+    size, limit = len(os.fsencode(path.name)), _name_max(folder)
+    if size > limit:  # first: the checks below would fail on the name with ENAMETOOLONG
+        raise OutputError(f"{role} {path}: its name is {size} bytes long, more than the {limit} bytes the file "
+                          "system allows in a name")
+    if path.is_dir():
+        raise OutputError(f"{role} {path}: is a folder; give the name of a file in it")
+    for source in inputs:
+        if _same_file(path, Path(source)):
+            raise OutputError(f"{role} {path}: is the same file as {source}, which the run needs; choose another name")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{role} {path}: the folder {folder} is not writable")
+
+
+def _same_file(a, b):
+    """True when paths a and b are one file: the same device and inode, or the same path once resolved."""
+    try:
+        one, other = os.stat(a), os.stat(b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+    return (one.st_dev, one.st_ino) == (other.st_dev, other.st_ino)
+
+
+def _existing_folder(folder):
+    """folder, or its nearest ancestor that exists (the one a new file's folders would be created in)."""
+    folder = Path(os.path.abspath(folder))
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return folder
+
+
+def _name_max(folder):
+    """Bytes a file name may have in folder (or in its nearest existing ancestor)."""
+    try:
+        limit = os.pathconf(_existing_folder(folder), "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        return NAME_MAX
+    return limit if limit > 0 else NAME_MAX  # -1: no limit given
+
+
+def _temporary_prefix(name, limit):
+    """The prefix "." + name + "." of the temporary file, name cut short enough that the whole temporary name
+    (prefix, mkstemp's random letters, PARTIAL_SUFFIX) fits in limit bytes whenever name itself does."""
+    room = limit - 2 - RANDOM_LETTERS - len(PARTIAL_SUFFIX)
+    while len(os.fsencode(name)) > room:
+        name = name[:-1]
+    return f".{name}."
+
+
+def _header_line(names):
+    """The CSV header: time, then the recorded names, quoted by the csv module's rules where needed."""
+    text = io.StringIO()
+    csv.writer(text, lineterminator="\n").writerow(["time", *names])
+    return text.getvalue()
 
 
 def _available_memory():

@@ -36,8 +36,16 @@ beside the target and renames it into place at the end, so a CSV is never
 truncated or half-written. When an FMU fails mid-run, the rows up to the last
 complete step are kept (the CSV is still renamed into place; simulate()'s error
 carries them as CosimError.partial) and the error names the component, the
-call, the time and the status. SIGINT (Ctrl-C) stops the run the same way
-after the current chunk (Interrupted), rather than inside a Python FMU.
+call, the time and the status. A stop signal (SIGINT from Ctrl-C, SIGTERM,
+SIGHUP) stops the run the same way (Interrupted): it is only recorded where it
+arrives, and acted on after the current chunk or stage of setting up
+(auv_cosim.master.stops), so the rows so far are kept whole, or none at all, and
+every temporary file is removed.
+
+Output files are checked before the system is read (recorders.check_output): a
+folder, the input .ssp itself (also through a link), a name longer than the file
+system allows and, once the columns are known, a CSV larger than the free disk
+(recorders.csv_bytes) are refused.
 
 Each run extracts the FMUs once into a temporary folder (removed at the end),
 through auv_cosim.ssp.archive's checks, and terminates and frees every instance at the
@@ -51,50 +59,19 @@ runs one system many times on the same instances (through load_slaves, set_up an
 run_slaves).
 """
 import shutil
-import signal
 import tempfile
-import threading
 from pathlib import Path
 
 import numpy as np
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
-from auv_cosim.master.plan import COUPLINGS, Plan, grid, outputs_wanted
-from auv_cosim.master.recorders import CsvRecorder, TableRecorder
+from auv_cosim.master.plan import COUPLINGS, Plan, column_name, grid, outputs_wanted
+from auv_cosim.master.recorders import CsvRecorder, TableRecorder, check_output
 from auv_cosim.master.slaves import Log, Slave
 from auv_cosim.master.stepping import CHUNK, step_chunks
+from auv_cosim.master.stops import StopRequests
 from auv_cosim.ssp.archive import extract_fmu, open_archive
 from auv_cosim.ssp.reader import SspError, read_ssp
-
-
-class _DeferredInterrupt:
-    """While active in the main thread, SIGINT only raises a flag that the master checks between chunks.
-
-    The default handler would raise KeyboardInterrupt inside whichever Python FMU runs at that
-    moment, which pythonfmu turns into fmi2Fatal; the master then stops cleanly instead.
-    """
-
-    def __init__(self):
-        self.requested = False
-        self.previous = None
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            self.previous = signal.signal(signal.SIGINT, self._request)
-        return self
-
-    def _request(self, signum, frame):
-        self.requested = True
-
-    def check(self, t):
-        if self.requested:
-            raise Interrupted(f"interrupted at t = {t!r}")
-
-    def __exit__(self, *exc):
-        if self.previous is not None:
-            signal.signal(signal.SIGINT, self.previous)
-        return False
-
 
 
 def resolve_system(system, fmus_dir="fmus"):
@@ -117,13 +94,14 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
 
     system: path of an .ssp archive or a system name (resolved to <fmus_dir>/<name>.ssp).
     stop_time, step: override the DefaultExperiment stop time and the OSP step annotation.
-    outputs: list of "<component>.<variable>" to record (default: every Real output).
-    A CosimError (an FMU failed) or Interrupted (SIGINT) raised after the start carries the
+    outputs: list of column names (auv_cosim.master.plan.column_name) to record (default: every Real output).
+    A CosimError (an FMU failed) or Interrupted (a stop signal) raised after the start carries the
     rows up to there as .partial.
     """
     recorder = TableRecorder()
     try:
-        _simulate(system, [recorder], stop_time, step, coupling, fmus_dir, outputs, progress)
+        with StopRequests():
+            _simulate(resolve_system(system, fmus_dir), [recorder], stop_time, step, coupling, outputs, progress)
     except (CosimError, Interrupted) as error:
         if recorder.table is not None and recorder.rows:
             error.partial = recorder.result()
@@ -135,22 +113,35 @@ def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-sei
                     outputs=None, progress=False, keep=None):
     """Co-simulate an SSP system streaming the results to the CSV file at path.
 
-    The file appears only complete, or, when an FMU fails mid-run, with the rows up to
-    the failure (the CosimError then says so). keep: a function of the recorded names
-    giving the columns to return in memory too (for a plot); returns (rows written,
-    time of the last row, table of the kept columns or None).
+    The file appears only complete, or, when an FMU fails or a stop signal arrives mid-run,
+    with the rows up to there (the error then says so). A path that is a folder, the system
+    file itself, too long a name or a CSV larger than the free disk is refused before the run
+    (OutputError). keep: a function of the recorded names giving the columns to return in
+    memory too (for a plot); returns (rows written, time of the last row, table of the kept
+    columns or None).
     """
     recorders = [CsvRecorder(path)]
     if keep is not None:
         recorders.append(TableRecorder(keep))
     try:
-        _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, progress)
-    except (CosimError, Interrupted) as error:
+        with StopRequests() as stops:
+            source = resolve_system(system, fmus_dir)
+            check_output(path, [source])
+            _simulate(source, recorders, stop_time, step, coupling, outputs, progress)
+            stops.check("after the last row")
+    except CosimError as error:
         if recorders[0].rows:
-            kept = recorders[0].rows
-            raise type(error)(f"{error}; the {kept} rows up to t = {recorders[0].last_time!r} are in {path}") from None
+            raise CosimError(f"{error}; {_where_rows_are(recorders[0], path)}") from None
+        raise
+    except Interrupted as error:
+        if recorders[0].rows:
+            raise Interrupted(f"{error}; {_where_rows_are(recorders[0], path)}", error.signum) from None
         raise
     return recorders[0].rows, recorders[0].last_time, recorders[1].result() if keep is not None else None
+
+
+def _where_rows_are(recorder, path):
+    return f"the {recorder.rows} rows up to t = {recorder.last_time!r} are in {path}"
 
 
 def _extract(structure, workdir):
@@ -164,28 +155,34 @@ def _extract(structure, workdir):
     return unzipped
 
 
-def _simulate(system, recorders, stop_time, step, coupling, fmus_dir, outputs, progress):
-    """Run the system, handing the rows to each recorder (open, write per chunk, close or abort)."""
+def _simulate(path, recorders, stop_time, step, coupling, outputs, progress):
+    """Run the system file at path, handing the rows to each recorder (open, write per chunk, close or abort)."""
     if coupling not in COUPLINGS:
         raise SspError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
-    structure = read_ssp(resolve_system(system, fmus_dir))
-    time_grid = grid(structure, stop_time, step)
-    workdir = Path(tempfile.mkdtemp(prefix="auvcosim_master_"))
-    slaves = []
-    log = Log()
+    with StopRequests() as stops:
+        structure = read_ssp(path)
+        time_grid = grid(structure, stop_time, step)
+        stops.check("while reading the system file")
+        workdir = Path(tempfile.mkdtemp(prefix="auvcosim_master_"))
+        slaves = []
+        log = Log()
 
-    def begin(start, stop):
-        for slave in slaves:
-            slave.instantiate(log.callbacks)
-            set_up(slave, slave.component.parameters, start, stop)
+        def begin(start, stop):
+            for slave in slaves:
+                slave.instantiate(log.callbacks)
+                set_up(slave, slave.component.parameters, start, stop)
+                stops.check(f"while instantiating {slave.label}")
 
-    try:
-        slaves = load_slaves(structure, _extract(structure, workdir), log)
-        run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin)
-    finally:
-        for slave in slaves:
-            slave.release()
-        shutil.rmtree(workdir, ignore_errors=True)
+        try:
+            unzipped = _extract(structure, workdir)
+            stops.check("while extracting the FMUs")
+            slaves = load_slaves(structure, unzipped, log)
+            stops.check("while loading the FMUs")
+            run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin)
+        finally:
+            for slave in slaves:
+                slave.release()
+            shutil.rmtree(workdir, ignore_errors=True)
 
 
 def load_slaves(structure, unzipped, log):
@@ -210,7 +207,15 @@ def set_up(slave, parameters, start, stop):
 
 def run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin):
     """One run of loaded slaves over time_grid = (start, h, steps): begin(start, stop) brings every slave
-    into initialization mode with its parameters; then the rows go to the recorders."""
+    into initialization mode with its parameters; then the rows go to the recorders. Stop signals are
+    recorded throughout (auv_cosim.master.stops) and acted on between chunks and stages."""
+    with StopRequests() as stops:
+        _run_recorded(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, stops)
+
+
+def _run_recorded(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, stops):
+    """run_slaves' work: the recorders opened, fed per chunk, then closed, or closed with the complete rows
+    (an FMU failed, a stop signal), or aborted when there are none."""
     start, h, steps = time_grid
     opened = []
     written = 0
@@ -229,21 +234,22 @@ def run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progr
     try:
         wanted = outputs_wanted(slaves, outputs)
         plan = Plan(structure, slaves, wanted, coupling)
-        names = [f"{slaves[i].name}.{name}" for i, name in wanted]
+        names = [column_name(slaves[i].name, name) for i, name in wanted]
         columns = [plan.columns[entry] for entry in wanted]
         for recorder in recorders:
             recorder.open(names, columns, steps)
             opened.append(recorder)
         buffer = np.empty((CHUNK + 1, max(plan.width, 1)))
         stop = start + steps * h
-        with _DeferredInterrupt() as interrupt:
-            begin(start, stop)
-            _initialise(slaves, plan, buffer, start)
-            emit(0, buffer[:1])
-            interrupt.check(start)
-            step_chunks(slaves, plan, buffer, start, h, steps, progress, emit, interrupt)
+        stops.check("before the run")
+        begin(start, stop)
+        stops.check("during initialisation")
+        _initialise(slaves, plan, buffer, start)
+        emit(0, buffer[:1])
+        stops.check(f"at t = {start!r}")
+        step_chunks(slaves, plan, buffer, start, h, steps, progress, emit, stops)
     except BaseException:
-        for recorder in opened:  # keep what was computed before an FMU failed or the user interrupted
+        for recorder in opened:  # keep what was computed before an FMU failed or a stop signal arrived
             if written and not getattr(recorder, "broken", False):
                 try:
                     recorder.close()

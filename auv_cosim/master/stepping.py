@@ -171,8 +171,8 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
     """The stepping loop, CHUNK steps per buffer fill; emit(first row, rows) after each chunk.
 
     buffer row 0 holds the last row of the previous chunk (the inputs of the first
-    step); a failure emits the complete rows before it, then raises CosimError; a
-    requested interrupt raises Interrupted after the chunk.
+    step); a failure emits the complete rows before it, then raises CosimError; after
+    each chunk interrupt.check(where) raises Interrupted when a stop signal arrived.
     """
     run_steps = _loop_library()
     rows, width = buffer.shape
@@ -200,7 +200,7 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
             buffer[0] = buffer[n_last - n_first + 1]
             if bar is not None:
                 bar.update(n_last - n_first + 1)
-            interrupt.check(t0 + n_last * h)
+            interrupt.check(f"at t = {t0 + n_last * h!r}")
     finally:
         if bar is not None:
             bar.close()
