@@ -12,10 +12,10 @@ is a count: every byte unpacked from one opened archive (each FMU copied out of 
 of every FMU extracted, every SSD, SSV and model description read from it) is counted as it is
 produced, in chunks of CHUNK bytes, against one ExtractionBudget per opened archive:
 MAX_RATIO times the archive's size on disk, at least RATIO_FROM, at most MAX_UNPACKED. The
-chunk that would pass the budget is not written. Our own archives unpack, in a run (the reader's
-pass and the master's extraction together), to about 4 times their size (2.3 MiB per 0.85 MiB
-archive); an FMU unpacks at a ratio of at most 3.1, a whole .ssp at 1.05, and their largest XML
-file is 30 KiB.
+chunk that would pass the budget is not written. Our own archives unpack, in a run, to 5.2 to 5.3
+times their size (measured on the 46 systems: the reader's pass, which copies out every FMU and
+reads its model description, 1.1 to 1.2 times; the master's extraction 4.1); an FMU unpacks at a
+ratio of at most 3.1, a whole .ssp at 1.05, and their largest XML file is 30 KiB.
 
 XML is parsed without DTD loading, entity substitution or network access, and a document
 with a DOCTYPE is refused outright: SSP and FMI files have none, and a DTD is how external
