@@ -13,6 +13,13 @@ A controller is a component model (auv_cosim.fmi.description) of one plane of or
 A communication step is advance(h) with the previous sample, then sample(inputs):
 the law sees the plant state at the end of the step. Nothing here assumes sliding
 mode, an observer, or a particular design.
+
+Units: a controller is generic, so its plane inputs (and its command, declared by each law)
+have the dimensionless unit "1", which the SSP reader takes as generic
+(auv_cosim.ssp.units): in a system, each connector of a controller says the unit of the
+plant or reference variable it is joined to (on the diving plane x1 rad/s, x2 rad, x3 m,
+u rad), as auv_cosim.ssp.writer writes them, and the reader checks the connection with that
+unit and converts nothing (factor 1, offset 0).
 """
 from auv_cosim.fmi.description import real_input
 
@@ -52,6 +59,7 @@ def plane_inputs(order):
 
 
 def plane_input_variables(order):
-    """The inputs of a controller FMU of that order, as FMU variables (plane-agnostic, unit "1")."""
+    """The inputs of a controller FMU of that order, as FMU variables (plane-agnostic: the generic unit "1",
+    which a system's connectors replace by the units of the plant they are joined to; see the module docstring)."""
     return tuple(real_input(f"{prefix}{i}", 0.0, "1", INPUT_TEXTS[prefix].format(i=i))
                  for prefix in INPUT_TEXTS for i in range(1, order + 1))
