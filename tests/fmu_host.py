@@ -96,7 +96,8 @@ class _Instance:
             return self._setter(kind)(references, values)
         if operation == "get_references":
             kind, references = arguments
-            return list(self._getter(kind)(references))
+            values = self._getter(kind)(references)
+            return [value.decode("utf-8") if isinstance(value, bytes) else value for value in values]
         if operation == "get":
             return list(slave.getReal([self.variables[name].valueReference for name in arguments[0]]))
         if operation == "get_outputs":

@@ -15,7 +15,7 @@ from fmpy import read_model_description
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from auv_cosim.fmi.slave import STATE_HEADER
+from auv_cosim.fmi.fmu_state import STATE_HEADER
 from auv_cosim.registry import fmu, fmus
 from tests.fmu_host import ERROR, FATAL, FmuHost, run_calls
 from tests.fmu_runner import FmuInstance
@@ -144,7 +144,9 @@ def test_bad_parameter_gives_fmi2_error(fmu_dir, host, name, parameters, fragmen
     calls.insert(calls.index(["exit"]), ["get_outputs"])
     results = host.request(fmu_dir / f"{name}.fmu", calls, go_on=True)
     assert_refused(_result(results, "exit"), *fragments)
-    assert_refused(_result(results, "step"), "not stepped: initialisation failed: " + fragments[0])
+    # after fmi2Error the FMU is in state error (FMI 2.0, section 4.2.4): no step, and the message says why
+    assert_refused(_result(results, "step"), "fmi2DoStep is not allowed in state error (entered on: instance: "
+                                             "initialisation failed: " + fragments[0])
     # the outputs keep the finite values they had in initialisation mode
     before, after = _result(results, "get_outputs", 0)["value"], _result(results, "get_outputs")["value"]
     assert after == before
@@ -171,13 +173,16 @@ def test_every_input_refuses_non_finite_values(fmu_dir, host, name):
     for variable in inputs:
         for value in NON_FINITE:
             expected = f"input {variable.name} = {value!r}: inputs must be finite"
-            results = host.request(path, run_calls(steps=[(0.1, {}), (0.1, {variable.name: value})])
-                                   + [["set", {variable.name: 0.0}], ["step", 0.2, 0.1], ["get_outputs"]],
-                                   go_on=True)
+            results = host.request(path, run_calls(steps=[(0.1, {})]) + [
+                ["get_state"], ["set", {variable.name: value}], ["step", 0.1, 0.1], ["get_outputs"],
+                ["step", 0.2, 0.1], ["set_state", 0], ["set", {variable.name: 0.0}], ["step", 0.1, 0.1]], go_on=True)
             assert_refused(_result(results, "step", 1), f"instance at t = 0.1: {expected}")
-            # the refused step changes nothing: outputs as before it, time not advanced
+            # the refused step changes nothing: outputs as before it
             assert _result(results, "get_outputs", 2)["value"] == _result(results, "get_outputs", 1)["value"]
-            assert_refused(_result(results, "step", 2), "doStep from t = 0.2, but the FMU is at t = 0.1")
+            # the FMU is in state error until a state saved before is set (FMI 2.0): then it steps from t = 0.1
+            assert_refused(_result(results, "step", 2), "fmi2DoStep is not allowed in state error (entered on: "
+                                                        f"instance at t = 0.1: {expected}")
+            assert [_result(results, "set_state")["status"], _result(results, "step", 3)["status"]] == [0, 0]
             # at initialisation too
             results = host.request(path, run_calls(inputs={variable.name: value}) + [["get_outputs"]], go_on=True)
             assert_refused(_result(results, "exit"), expected)
@@ -249,35 +254,41 @@ def test_communication_point_within_the_tolerance_passes(fmu_dir, host):
 
 @pytest.mark.parametrize("name, parameters", [("ThirdOrderPlant", {}), ("AuvPlant", {}), ("StaSmc", {}),
                                               ("Reference", {}), ("UdeSmc", {"tau": -1.0})])
-def test_state_and_steps_before_a_successful_initialisation_give_fmi2_error(fmu_dir, host, name, parameters):
-    before = [["instantiate"], ["setup", 0.0], ["step", 0.0, 0.1], ["enter"], ["set", parameters],
-              ["get_state"], ["step", 0.0, 0.1]]
-    results = host.request(fmu_dir / f"{name}.fmu", before + [["exit"], ["get_state"]], go_on=True)
-    for result in [r for r in results if r["call"] == "step"]:
-        assert_refused(result, "not stepped: not initialised (call fmi2ExitInitializationMode first)")
-    assert_refused(_result(results, "get_state", 0), "no FMU state to get")
-    if parameters:  # a failed initialisation is named as the reason
-        assert_refused(_result(results, "exit"), "tau = -1.0")
-        assert_refused(_result(results, "get_state", 1), "no FMU state to get: initialisation failed: tau = -1.0")
-    else:
-        assert [r["status"] for r in results[-2:]] == [0, 0]
+def test_steps_before_initialisation_are_refused_and_a_failed_one_leaves_no_state_to_go_on_from(fmu_dir, host, name,
+                                                                                                 parameters):
+    path = fmu_dir / f"{name}.fmu"
+    results = host.request(path, [["instantiate"], ["setup", 0.0], ["step", 0.0, 0.1]])
+    assert_refused(_result(results, "step"), "fmi2DoStep is not allowed in state instantiated")
+    results = host.request(path, [["instantiate"], ["setup", 0.0], ["enter"], ["set", parameters], ["get_state"],
+                                  ["step", 0.0, 0.1]])
+    assert _result(results, "get_state")["status"] == 0  # FMI 2.0 allows it in initializationMode
+    assert_refused(_result(results, "step"), "fmi2DoStep is not allowed in state initializationMode")
+    results = host.request(path, [["instantiate"], ["setup", 0.0], ["enter"], ["set", parameters], ["exit"],
+                                  ["get_state"], ["serialize", 0]], go_on=True)
+    assert _result(results, "get_state")["status"] == 0  # in stepComplete or, after a failure, in error
+    if parameters:  # the state of a failed initialisation is for debugging only: setting it is refused
+        assert_refused(_result(results, "exit"), "initialisation failed: tau = -1.0")
+        set_state = host.request(path, run_calls() + [["deserialize", _result(results, "serialize")["value"]],
+                                                      ["set_state", 0]], go_on=True)
+        assert_refused(_result(set_state, "set_state"), "it was taken after the FMU failed (initialisation failed: "
+                                                        "tau = -1.0")
 
 
 def test_wrong_references_and_late_parameter_changes_give_fmi2_error(fmu_dir, host):
     variables = {v.name: v.valueReference for v in read_model_description(str(fmu_dir / "UdeSmc.fmu")).modelVariables}
-    calls = run_calls(BENCH) + [
-        ["set_references", "Real", [variables["tau"]], [0.5]],
-        ["set_references", "Real", [variables["u"]], [1.0]],
-        ["get_references", "Real", [9999]],
-        ["get_references", "Integer", [variables["u"]]],
-        ["set", {"x1": 0.5}], ["step", 0.0, 1e-3], ["get", ["sigma"]],  # the instance is still usable
-    ]
-    results = host.request(fmu_dir / "UdeSmc.fmu", calls, go_on=True)
-    assert_refused(_result(results, "set_references", 0), "parameter tau is fixed: it cannot change after init")
-    assert_refused(_result(results, "set_references", 1), f"value reference {variables['u']} is not a Real input")
-    assert_refused(_result(results, "get_references", 0), "getReal: value reference 9999 is not a Real variable")
-    assert_refused(_result(results, "get_references", 1), "is not a Integer variable")
-    assert _result(results, "step")["status"] == 0 and _result(results, "get")["value"] == [0.5]
+    for call, fragment in [
+        (["set_references", "Real", [variables["tau"]], [0.5]], "parameter tau is fixed: it cannot change after init"),
+        (["set_references", "Real", [variables["u"]], [1.0]], f"value reference {variables['u']} is not a Real input"),
+        (["get_references", "Real", [9999]], "getReal: value reference 9999 is not a Real variable"),
+        (["get_references", "Integer", [variables["u"]]], "is not a Integer variable"),
+    ]:
+        # refused, the FMU is in state error; a state saved before takes it on (FMI 2.0, fmi2Error)
+        results = host.request(fmu_dir / "UdeSmc.fmu", run_calls(BENCH) + [
+            ["get_state"], call, ["step", 0.0, 1e-3], ["set_state", 0], ["set", {"x1": 0.5}], ["step", 0.0, 1e-3],
+            ["get", ["sigma"]]], go_on=True)
+        assert_refused(_result(results, call[0]), fragment)
+        assert_refused(_result(results, "step", 0), "fmi2DoStep is not allowed in state error")
+        assert _result(results, "step", 1)["status"] == 0 and _result(results, "get")["value"] == [0.5]
 
 
 # -- FMU states --------------------------------------------------------------------------------
@@ -288,23 +299,26 @@ def test_a_state_from_elsewhere_is_refused(fmu_dir, host):
         return _result(results, "serialize")["value"]
 
     def set_into(name, parameters, data):
-        results = host.request(fmu_dir / f"{name}.fmu", run_calls(parameters) + [["deserialize", data],
-                                                                                 ["set_state", 0], ["step", 0.0, 0.1]],
-                               go_on=True)
-        return _result(results, "set_state"), _result(results, "step")
+        """The result of setting data, after asserting that a refusal left the FMU's own state as it was."""
+        results = host.request(fmu_dir / f"{name}.fmu", run_calls(parameters) + [
+            ["get_state"], ["serialize", 0], ["deserialize", data], ["set_state", 1], ["get_state"],
+            ["serialize", 2]], go_on=True)
+        refused = _result(results, "set_state")
+        if refused["status"] == ERROR:
+            assert _result(results, "serialize", 0)["value"] == _result(results, "serialize", 1)["value"]
+        return refused
 
-    refused, step = set_into("UdeSmc", {}, serialised("ThirdOrderPlant", {}))
-    assert_refused(refused, "FMU state not set: it is a state of 'ThirdOrderPlant', not of a UdeSmc")
-    assert step["status"] == 0  # the instance is unchanged: still at t = 0
-    assert_refused(set_into("UdeSmc", {"tau": 0.1}, serialised("UdeSmc", {"tau": 0.2}))[0],
+    assert_refused(set_into("UdeSmc", {}, serialised("ThirdOrderPlant", {})),
+                   "FMU state not set: it is a state of 'ThirdOrderPlant', not of a UdeSmc")
+    assert_refused(set_into("UdeSmc", {"tau": 0.1}, serialised("UdeSmc", {"tau": 0.2})),
                    "it was taken with other parameters: tau = 0.2 (here 0.1)")
-    assert_refused(set_into("UdeSmc", {}, sealed(b"\xff\xfe"))[0],
+    assert_refused(set_into("UdeSmc", {}, sealed(b"\xff\xfe")),
                    "the serialised bytes are not an FMU state (UnicodeDecodeError")
-    assert_refused(set_into("UdeSmc", {}, sealed(b"[1, 2]"))[0], "it is not an FMU state")
-    assert_refused(set_into("UdeSmc", {}, sealed(b"{]"))[0], "not an FMU state (JSONDecodeError")
-    assert_refused(set_into("UdeSmc", {}, sealed(b'{"fmu": "UdeSmc", "internal": [], "variables": 3}'))[0],
-                   "FMU state not set: it is damaged (TypeError")
-    assert_refused(set_into("UdeSmc", {}, b"{}".hex())[0], "not an FMU state (no auv-cosim state header)")
+    assert_refused(set_into("UdeSmc", {}, sealed(b"[1, 2]")), "it is not an FMU state")
+    assert_refused(set_into("UdeSmc", {}, sealed(b"{]")), "not an FMU state (JSONDecodeError")
+    assert_refused(set_into("UdeSmc", {}, sealed(b'{"fmu": "UdeSmc", "internal": [], "variables": 3}')),
+                   "FMU state not set: its fields are fmu, internal, variables; an FMU state has damage, fmu, internal")
+    assert_refused(set_into("UdeSmc", {}, b"{}".hex()), "not an FMU state (no auv-cosim state header")
 
 
 def test_bytes_that_are_not_utf8_and_a_null_state_give_fmi2_error(fmu_dir, host):
@@ -312,14 +326,15 @@ def test_bytes_that_are_not_utf8_and_a_null_state_give_fmi2_error(fmu_dir, host)
                    if v.name == "profile_y")
     results = host.request(fmu_dir / "OceanCurrent.fmu", [["instantiate"], ["setup", 0.0], ["enter"],
                                                           ["set_string_bytes", profile.valueReference, "ff fe 41"],
-                                                          ["set_null_state"], ["exit"], ["step", 0.0, 0.1],
-                                                          ["set_null_state"], ["get_outputs"]], go_on=True)
+                                                          ["get_references", "String", [profile.valueReference]],
+                                                          ["set_null_state"], ["exit"]], go_on=True)
     assert_refused(_result(results, "set_string_bytes"),
                    f"fmi2SetString: the value for value reference {profile.valueReference} is not UTF-8 text")
-    for k in (0, 1):
-        assert_refused(_result(results, "set_null_state", k), "fmi2SetFMUstate: the FMU state is NULL")
-    assert _result(results, "exit")["status"] == 0  # the refused string left the profile as it was
-    assert _result(results, "step")["status"] == 0 and _result(results, "get_outputs")["status"] == 0
+    assert _result(results, "get_references")["value"] == ["slow"]  # the refused string left the profile as it was
+    assert_refused(_result(results, "set_null_state"), "fmi2SetFMUstate: the FMU state is NULL")
+    assert_refused(_result(results, "exit"), "fmi2ExitInitializationMode is not allowed in state error")
+    results = host.request(fmu_dir / "OceanCurrent.fmu", run_calls(steps=[(0.1, {})]) + [["set_null_state"]])
+    assert_refused(_result(results, "set_null_state"), "fmi2SetFMUstate: the FMU state is NULL")
     assert_alive(host)
 
 
@@ -341,11 +356,16 @@ def _saved(fmu_dir, host, name):
 
 
 def _set_and_step(fmu_dir, host, name, data):
-    """(set_state result, outputs after one more step) in an instance one step of 0.1 into a run without inputs."""
+    """(set_state result, outputs after one more step) in an instance one step of 0.1 into a run without inputs.
+
+    After the set, the FMU's own state is got and set again before the step: a refused set leaves the FMU in
+    state error (FMI 2.0), from which an FMU state takes it on; so the step shows what the FMU holds after the
+    set, accepted or refused."""
     results = host.request(fmu_dir / f"{name}.fmu", run_calls(steps=[(0.1, {})])
-                           + [["deserialize", data.hex()], ["set_state", 0], ["step", 0.1, 0.1], ["get_outputs"]],
-                           go_on=True)
-    return _result(results, "set_state"), _result(results, "get_outputs")["value"]
+                           + [["deserialize", data.hex()], ["set_state", 0], ["get_state"], ["set_state", 1],
+                              ["step", 0.1, 0.1], ["get_outputs"]], go_on=True)
+    assert [r["status"] for r in results[-4:]] == [0, 0, 0, 0], results[-4:]
+    return _result(results, "set_state", 0), _result(results, "get_outputs")["value"]
 
 
 @pytest.mark.parametrize("name", ["ThirdOrderPlant", "AuvPlant", "StaSmc"])
@@ -368,7 +388,7 @@ def test_a_damaged_state_is_refused_and_leaves_the_fmu_as_it_was(fmu_dir, host, 
          f"{real} = '1.0' is not a Real"),
         (bytes.fromhex(sealed(json.dumps({**state, "time": math.inf}).encode())), "its time = inf is not a finite"),
         (bytes.fromhex(sealed(json.dumps({**state, "internal": _poison(state["internal"])}).encode())),
-         "its internal state holds nan"),
+         "= nan is not finite"),
     ]:
         result, outputs = _set_and_step(fmu_dir, host, name, damaged)
         assert_refused(result, "FMU state not set", fragment)
@@ -410,7 +430,8 @@ def test_no_damaged_serialised_state_changes_what_the_fmu_computes(fmu_dir, host
 
 def test_restored_state_steps_from_its_own_time(fmu_dir, host):
     calls = run_calls(steps=[(0.1, {"u": 1.0})] * 3) + [["get_state"], ["step", 0.3, 0.1], ["set_state", 0],
-                                                         ["step", 0.4, 0.1], ["step", 0.3, 0.1], ["get_outputs"]]
+                                                         ["step", 0.4, 0.1], ["set_state", 0], ["step", 0.3, 0.1],
+                                                         ["get_outputs"]]
     results = host.request(fmu_dir / "ThirdOrderPlant.fmu", calls, go_on=True)
     assert_refused(_result(results, "step", -2), "doStep from t = 0.4, but the FMU is at t = 0.3")
     assert _result(results, "step", -1)["status"] == 0

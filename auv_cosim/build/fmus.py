@@ -21,6 +21,7 @@ import fmpy
 from pythonfmu import FmuBuilder
 
 from auv_cosim import registry
+from auv_cosim.fmi.calling_sequence import c_header
 
 SHIM_SOURCE = Path(__file__).with_name("fmi2_status_shim.c")
 # the packages whose modules every FMU bundles: the FMI layer and the plain-Python models and laws
@@ -82,8 +83,9 @@ def compile_shim(directory):
         raise BuildError("no C compiler (gcc or cc) found: needed to build the FMUs' status shim")
     output = Path(directory) / "fmi2_status_shim.so"
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = [compiler, "-shared", "-fPIC", "-O2", "-Wl,-z,nodelete", "-I", str(headers), "-o", str(output),
-               str(SHIM_SOURCE), "-ldl", "-lpthread"]
+    (Path(directory) / "fmi2_calling_sequence.h").write_text(c_header())  # the table the shim keeps
+    command = [compiler, "-shared", "-fPIC", "-O2", "-Wall", "-Wl,-z,nodelete", "-I", str(headers), "-I",
+               str(directory), "-o", str(output), str(SHIM_SOURCE), "-ldl", "-lpthread"]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"compiling the status shim failed: {result.stderr.strip()}")

@@ -6,9 +6,10 @@ builds the model through the description's factory, and in each doStep checks th
 inputs, steps the model and checks its outputs. Errors never escape as Python
 exceptions (pythonfmu turns those into fmi2Fatal): they are logged with status
 fmi2Error, which the build's status shim (auv_cosim/build/fmi2_status_shim.c) returns
-to the importer as fmi2Error.
+to the importer as fmi2Error. The shim also keeps the FMI 2.0 calling sequence
+(auv_cosim.fmi.calling_sequence): a call reaches the slave only in a state that
+allows it. The slave's FMU states are those of auv_cosim.fmi.fmu_state.
 """
-import hashlib
 import json
 import math
 import sys
@@ -19,6 +20,8 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variab
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
+from auv_cosim.fmi import fmu_state
+from auv_cosim.fmi.calling_sequence import STATE_REPORT_CATEGORY
 from auv_cosim.fmi.checks import INF, INPUTS_MUST_BE_FINITE, OVERFLOW, ModelError, finite, require_finite
 
 
@@ -47,7 +50,6 @@ class UnitReal(Real):
 # is freed at the second instance of its FMU, and the next use of it crashes the process. Each instance
 # adds the reference that fmi2Instantiate takes back (tests/test_fmus.py runs many instances of each FMU).
 _MODULE_NAMESPACES = []
-STATE_HEADER = b"auv-cosim FMU state 1 sha256:"  # then 64 hex digits of the JSON's digest, a newline, the JSON
 
 
 def _tuple_getter(names):
@@ -93,6 +95,8 @@ class ModelSlave(Fmi2Slave):
         self.initialized = False  # exitInitializationMode was called
         self.initializing = False
         self.ready = False  # ... and initialize() succeeded: the model exists
+        self.mode = "instantiated"  # the state of the calling sequence, as far as the slave sees it (fmu_state.MODES)
+        self.damage = None  # why the model failed (initialisation, a step): its values may be partly updated
         # value reference -> attribute name, per FMI type: readable variables, and the
         # settable ones (inputs and parameters); fixed parameters refuse changes after init
         self._readable = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
@@ -157,14 +161,15 @@ class ModelSlave(Fmi2Slave):
         one of its terms is not (and, rarely, when it overflows): the fast path.
         """
         inputs = self._read_inputs(self)
-        if not isfinite(sum(inputs)):
+        if not isfinite(sum(inputs)):  # refused before the model moves
             require_finite("input", self._inputs, inputs, INPUTS_MUST_BE_FINITE)
         try:
             outputs = self.model.step(current_time, step_size, inputs)
+            if not isfinite(sum(outputs)):
+                require_finite("output", self._outputs, outputs, OVERFLOW)
         except ValueError as error:
+            self.damage = f"a step from t = {current_time!r}: {error}"
             raise ModelError(str(error)) from None
-        if not isfinite(sum(outputs)):
-            require_finite("output", self._outputs, outputs, OVERFLOW)
         self._write_outputs(outputs)
 
     def _write_outputs(self, values):
@@ -173,9 +178,6 @@ class ModelSlave(Fmi2Slave):
     def save_state(self):
         """JSON-serialisable internal state beyond the FMI variables."""
         return self.model.save()
-
-    def restore_state(self, state):
-        self.model.restore(state)
 
     # -- FMI ---------------------------------------------------------------------
     def _error(self, message):
@@ -237,6 +239,7 @@ class ModelSlave(Fmi2Slave):
 
     def enter_initialization_mode(self):
         self.initializing = True
+        self.mode = "initializationMode"
 
     def _initialise(self):
         """Check every parameter, build the model, check the inputs and outputs: None, or why it failed.
@@ -269,7 +272,10 @@ class ModelSlave(Fmi2Slave):
         self.initialized = True
         self.failure = self._initialise()
         if self.failure is not None:
-            self._error(f"{self.instance_name}: {self.failure}")
+            self.damage = f"initialisation failed: {self.failure}"
+            self._error(f"{self.instance_name}: initialisation failed: {self.failure}")
+        else:
+            self.mode = "stepComplete"
         self.ready = self.failure is None
         self.time, self.previous_step = self.start_time, 0.0
 
@@ -313,122 +319,86 @@ class ModelSlave(Fmi2Slave):
         except ModelError as error:
             return self._error(f"{self.instance_name} at t = {current_time!r}: {error}")
         except Exception as error:
+            self.damage = f"a step from t = {current_time!r}: {type(error).__name__}: {error}"
             return self._error(f"{self.instance_name} at t = {current_time!r}: {type(error).__name__}: {error}")
         self.time = end
         self.previous_step = step_size
         return True
 
+    def terminate(self):
+        self.mode = "terminated"
+
+    # -- FMU states (auv_cosim.fmi.fmu_state) --------------------------------------
     def _get_fmu_state(self):
-        variables = {v.name: v.getter() for v in self.vars.values()}
-        state = {"fmu": type(self).__name__, "variables": variables, "time": self.time,
-                 "previous_step": self.previous_step, "internal": None}
-        if not self.ready:
-            self._not_ready("no FMU state to get")
-            return state
-        state["internal"] = self.save_state()
-        return state
-
-    def _state_problem(self, state):
-        """Why state cannot be set into this instance, or None."""
-        if not isinstance(state, dict) or "fmu" not in state:
-            return "it is not an FMU state"
-        if "unreadable" in state:
-            return f"the serialised bytes are not an FMU state ({state['unreadable']})"
-        if state["fmu"] != type(self).__name__:
-            return f"it is a state of {state['fmu']!r}, not of a {type(self).__name__}"
-        if state["internal"] is None:
-            return "it was taken before a successful initialisation"
-        variables = state["variables"]
-        if set(variables) != {v.name for v in self.vars.values()}:
-            return "its variables are not those of this FMU"
-        changed = [f"{name} = {variables[name]!r} (here {getattr(self, name)!r})" for name in sorted(self._fixed)
-                   if variables[name] != getattr(self, name)]
-        if changed:
-            return "it was taken with other parameters: " + ", ".join(changed)
-        return self._value_problem(state)
-
-    def _value_problem(self, state):
-        """Why the values of a state are not values this FMU can hold (type, range, finiteness), or None."""
-        for variable in self.fmu.variables:
-            value = state["variables"][variable.name]
-            if not _of_type(variable.type, value):
-                return f"{variable.name} = {value!r} is not a {variable.type}"
-            if variable.type == "Real" and not math.isfinite(value):
-                return f"{variable.name} = {value!r} is not finite"
-            if variable.check is not None:
-                try:
-                    variable.check(variable.name, value, variable.unit)
-                except ModelError as error:
-                    return str(error)
-        for name in ("time", "previous_step"):
-            if not (_of_type("Real", state[name]) and math.isfinite(state[name])):
-                return f"its {name} = {state[name]!r} is not a finite number"
-        if state["previous_step"] < 0.0:
-            return f"its previous step {state['previous_step']!r} is negative"
-        bad = _first_non_finite(state["internal"])
-        return None if bad is None else f"its internal state holds {bad!r}: not a finite number"
+        """The FMU state, in every state of the calling sequence that allows fmi2GetFMUstate: a copy that later
+        calls do not change."""
+        state = {"fmu": type(self).__name__, "mode": self.mode, "damage": self.damage, "start_time": self.start_time,
+                 "time": self.time, "previous_step": self.previous_step,
+                 "variables": {v.name: _held(v, getattr(self, v.name)) for v in self.fmu.variables},
+                 "internal": self.save_state() if self.mode in fmu_state.INITIALISED_MODES else None}
+        return json.loads(json.dumps(state))
 
     def _set_fmu_state(self, state):
-        if not self.ready:
-            self._not_ready("FMU state not set")
-            return
-        before = json.loads(json.dumps(self._get_fmu_state()))  # a deep copy: what a refused state leaves
+        """Set the whole FMU state, or log why not (fmi2Error) and change nothing; then report the mode it was
+        taken in to the status shim, which puts the instance in that state of the calling sequence."""
         try:
-            problem = self._state_problem(state)
-            if problem is None:
-                self._apply_state(state)
-        except (KeyError, TypeError, ValueError, IndexError) as error:  # a damaged state: fmi2Error, not fmi2Fatal
+            problem = fmu_state.state_problem(state, self.fmu) or self._parameter_problem(state)
+            model = None if problem else self._restored_model(state)
+        except ModelError as error:
+            problem = str(error)
+        except Exception as error:  # a damaged state: fmi2Error, not fmi2Fatal
             problem = f"it is damaged ({type(error).__name__}: {error})"
-            self._apply_state(before)
         if problem is not None:
             self._error(f"{self.instance_name}: FMU state not set: {problem}")
+            return
+        self._commit(state, model)
+        self.log(self.mode, Fmi2Status.ok, STATE_REPORT_CATEGORY)
 
-    def _apply_state(self, state):
+    def _parameter_problem(self, state):
+        """Why an initialised state cannot be set into this initialised instance: other fixed parameters, which
+        FMI 2.0 does not let change after initialisation."""
+        if not (self.ready and state["mode"] in fmu_state.INITIALISED_MODES):
+            return None
+        variables = state["variables"]
+        changed = [f"{name} = {variables[name]!r} (here {getattr(self, name)!r})" for name in sorted(self._fixed)
+                   if variables[name] != getattr(self, name)]
+        return "it was taken with other parameters: " + ", ".join(changed) if changed else None
+
+    def _restored_model(self, state):
+        """A new model built from the state's parameters, started and restored to its internal state (None for a
+        state taken before initialisation). Raises ModelError naming a value the model refuses."""
+        if state["mode"] not in fmu_state.INITIALISED_MODES:
+            return None
+        variables = state["variables"]
+        try:
+            model = self.fmu.model({v.name: variables[v.name] for v in self.fmu.parameters})
+            model.start(state["start_time"], tuple(variables[name] for name in self._inputs))
+        except ValueError as error:
+            raise ModelError(str(error)) from None
+        problem = fmu_state.internal_problem(state["internal"], json.loads(json.dumps(model.save())))
+        if problem is not None:
+            raise ModelError(problem)
+        model.restore(json.loads(json.dumps(state["internal"])))  # a copy: the state stays as it was
+        return model
+
+    def _commit(self, state, model):
+        """Make the instance the state (already checked whole), with its model."""
         for name, value in state["variables"].items():
             setattr(self, name, value)
-        self.time, self.previous_step = state["time"], state["previous_step"]
-        self.restore_state(state["internal"])
+        self.start_time, self.time, self.previous_step = state["start_time"], state["time"], state["previous_step"]
+        self.mode, self.model, self.failure, self.damage = state["mode"], model, None, None
+        self.initializing = self.mode == "initializationMode"
+        self.initialized = self.ready = model is not None
 
     @staticmethod
     def _fmu_state_to_bytes(state):
-        """The state as JSON behind a header with the SHA-256 digest of the JSON, so damaged bytes are refused."""
-        payload = json.dumps(state).encode("utf-8")
-        return STATE_HEADER + hashlib.sha256(payload).hexdigest().encode("ascii") + b"\n" + payload
+        return fmu_state.to_bytes(state)
 
     @staticmethod
     def _fmu_state_from_bytes(state):
-        """The state of _fmu_state_to_bytes, or a marker that setting it refuses (pythonfmu's version raises:
-        fmi2Fatal) when the header is missing, the digest does not match or the JSON does not parse."""
-        digest_end = len(STATE_HEADER) + 64
-        if not state.startswith(STATE_HEADER) or state[digest_end:digest_end + 1] != b"\n":
-            return {"fmu": None, "unreadable": "no auv-cosim state header"}
-        payload = state[digest_end + 1:]
-        if hashlib.sha256(payload).hexdigest().encode("ascii") != state[len(STATE_HEADER):digest_end]:
-            return {"fmu": None, "unreadable": "its SHA-256 digest does not match: the bytes were changed or cut"}
-        try:
-            return json.loads(payload.decode("utf-8"))
-        except ValueError as error:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
-            return {"fmu": None, "unreadable": f"{type(error).__name__}: {error}"}
+        return fmu_state.from_bytes(state)
 
 
-def _of_type(kind, value):
-    """True if value is a value of the FMI type kind as the slave holds it."""
-    if kind == "Real":
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if kind == "Integer":
-        return isinstance(value, int) and not isinstance(value, bool)
-    return isinstance(value, {"Boolean": bool, "String": str}[kind])
-
-
-def _first_non_finite(value):
-    """The first number in a nested structure of lists and dicts that is not finite, or None."""
-    if isinstance(value, float):
-        return None if math.isfinite(value) else value
-    if isinstance(value, dict):
-        value = list(value.values())
-    if isinstance(value, (list, tuple)):
-        for item in value:
-            bad = _first_non_finite(item)
-            if bad is not None:
-                return bad
-    return None
+def _held(variable, value):
+    """A variable's value as an FMU state holds it: a Real as a float."""
+    return float(value) if variable.type == "Real" else value

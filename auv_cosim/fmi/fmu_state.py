@@ -1,0 +1,127 @@
+"""FMU states of the project's slaves: what one holds, its bytes, and why a state cannot be set.
+
+A state (a dict, JSON-serialisable) holds every field of FIELDS: the FMU's name, the
+state of the calling sequence it was taken in (mode, one of MODES), why the model failed
+before it was taken (damage, or None), the start time, the FMU's time and last step, every
+variable's value and the model's internal state (None before initialisation). Serialised, it is
+the JSON behind a header with its SHA-256 digest, so damaged bytes are refused; every value of
+a readable state is validated before anything of it is set (state_problem, internal_problem).
+"""
+import hashlib
+import json
+import math
+
+from auv_cosim.fmi.checks import ModelError
+
+STATE_HEADER = b"auv-cosim FMU state 2 sha256:"  # then 64 hex digits of the JSON's digest, a newline, the JSON
+FIELDS = frozenset({"fmu", "mode", "damage", "start_time", "time", "previous_step", "variables", "internal"})
+INITIALISED_MODES = ("stepComplete", "terminated")  # a state taken in these holds the model's internal state
+MODES = ("instantiated", "initializationMode") + INITIALISED_MODES
+GENERATOR_WORD = 2 ** 32  # the integers of an internal state (counters, indices, generator words) are below it
+
+
+def to_bytes(state):
+    """The state as JSON behind the header and the SHA-256 digest of the JSON."""
+    payload = json.dumps(state).encode("utf-8")
+    return STATE_HEADER + hashlib.sha256(payload).hexdigest().encode("ascii") + b"\n" + payload
+
+
+def from_bytes(data):
+    """The state of to_bytes, or {"unreadable": why} when the header is missing, the digest does not match or
+    the JSON does not parse (refused when set)."""
+    digest_end = len(STATE_HEADER) + 64
+    if not data.startswith(STATE_HEADER) or data[digest_end:digest_end + 1] != b"\n":
+        return {"unreadable": "no auv-cosim state header (version 2)"}
+    payload = data[digest_end + 1:]
+    if hashlib.sha256(payload).hexdigest().encode("ascii") != data[len(STATE_HEADER):digest_end]:
+        return {"unreadable": "its SHA-256 digest does not match: the bytes were changed or cut"}
+    try:
+        return json.loads(payload.decode("utf-8"))
+    except ValueError as error:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        return {"unreadable": f"{type(error).__name__}: {error}"}
+
+
+def state_problem(state, fmu):
+    """Why state cannot be set into an instance of the FMU described by fmu (auv_cosim.fmi.description), or
+    None: its form, its mode, and every value (type, finiteness, each parameter's check)."""
+    if not isinstance(state, dict):
+        return "it is not an FMU state"
+    if "unreadable" in state:
+        return f"the serialised bytes are not an FMU state ({state['unreadable']})"
+    if set(state) != FIELDS:
+        return f"its fields are {', '.join(sorted(map(str, state)))}; an FMU state has {', '.join(sorted(FIELDS))}"
+    if state["fmu"] != fmu.name:
+        return f"it is a state of {state['fmu']!r}, not of a {fmu.name}"
+    if state["damage"] is not None:
+        return f"it was taken after the FMU failed ({state['damage']}): FMI 2.0 gives its values for debugging only"
+    if state["mode"] not in MODES:
+        return f"its mode {state['mode']!r} is not one of {', '.join(MODES)}"
+    return _variables_problem(state["variables"], fmu) or _times_problem(state)
+
+
+def _variables_problem(variables, fmu):
+    if not isinstance(variables, dict) or set(variables) != {v.name for v in fmu.variables}:
+        return "its variables are not those of this FMU"
+    for variable in fmu.variables:
+        value = variables[variable.name]
+        if not _of_type(variable.type, value):
+            return f"{variable.name} = {value!r} is not a {variable.type}"
+        if variable.type == "Real" and not math.isfinite(value):
+            return f"{variable.name} = {value!r} is not finite"
+        if variable.check is not None:
+            try:
+                variable.check(variable.name, value, variable.unit)
+            except ModelError as error:
+                return str(error)
+    return None
+
+
+def _times_problem(state):
+    for name in ("start_time", "time", "previous_step"):
+        if not (_of_type("Real", state[name]) and math.isfinite(state[name])):
+            return f"its {name} = {state[name]!r} is not a finite number"
+    if state["previous_step"] < 0.0:
+        return f"its previous step {state['previous_step']!r} is negative"
+    initialised = state["mode"] in INITIALISED_MODES
+    if initialised == (state["internal"] is None):
+        return (f"it was taken in mode {state['mode']} but holds {'no' if initialised else 'an'} internal state "
+                "of the model")
+    return None
+
+
+def internal_problem(internal, reference, where="internal state"):
+    """Why internal is not an internal state of the form of reference (the internal state of a model built
+    from the same parameters), or None: the same nesting, dict keys and list lengths; at every leaf the same
+    type, floats finite, integers in [0, 2^32); None where the reference has None may also be a float
+    (a generator's cached normal deviate)."""
+    if isinstance(reference, dict):
+        if not isinstance(internal, dict) or set(internal) != set(reference):
+            return f"its {where} is not a dict with the keys {', '.join(sorted(reference))}"
+        return _first(internal_problem(internal[key], reference[key], f"{where}[{key!r}]") for key in reference)
+    if isinstance(reference, list):
+        if not isinstance(internal, list) or len(internal) != len(reference):
+            return f"its {where} is not a list of {len(reference)}"
+        return _first(internal_problem(item, ref, f"{where}[{k}]") for k, (item, ref) in
+                      enumerate(zip(internal, reference)))
+    return _leaf_problem(internal, reference, where)
+
+
+def _leaf_problem(value, reference, where):
+    if reference is None and (value is None or type(value) is float):
+        return None if value is None or math.isfinite(value) else f"its {where} = {value!r} is not finite"
+    if type(value) is not type(reference):
+        return f"its {where} = {value!r} is not a {type(reference).__name__}"
+    if type(value) is float and not math.isfinite(value):
+        return f"its {where} = {value!r} is not finite"
+    if type(value) is int and not 0 <= value < GENERATOR_WORD:
+        return f"its {where} = {value!r} is not in [0, 2^32)"
+    return None
+
+
+def _first(problems):
+    return next((problem for problem in problems if problem is not None), None)
+
+
+def _of_type(kind, value):
+    """True if value is a value of the FMI type kind as a state holds it (a Real is a float)."""
+    return type(value) is {"Real": float, "Integer": int, "Boolean": bool, "String": str}[kind]
