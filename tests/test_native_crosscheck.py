@@ -5,6 +5,7 @@ import random
 import struct
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -134,3 +135,16 @@ def test_every_native_system_gives_every_column_bit_for_bit(fmu_dir, native, sys
     assert python.dtype.names == native_table.dtype.names and len(python) == 80001
     for column in python.dtype.names:
         assert np.array_equal(python[column].view(np.uint64), native_table[column].view(np.uint64)), column
+
+
+def test_a_native_system_is_the_same_archive_with_the_native_fmus(fmu_dir, native):
+    """Every entry of the pythonfmu archive is in the native one, byte for byte (SSD, parameter values, plot
+    description), but the FMUs, which are the native FMUs' files."""
+    for system in _native_systems(native):
+        with zipfile.ZipFile(fmu_dir / f"{system}.ssp") as python, zipfile.ZipFile(native / f"{system}.ssp") as ours:
+            assert python.namelist() == ours.namelist()
+            for name in python.namelist():
+                if name.endswith(".fmu"):
+                    assert ours.read(name) == (native / Path(name).name).read_bytes(), name
+                else:
+                    assert ours.read(name) == python.read(name), name
