@@ -316,14 +316,18 @@ class _Reading:
         return found
 
 
+CONNECTOR_TYPES = frozenset(f"{{{NS['ssc']}}}{kind}" for kind in TYPES + ("Binary",))  # ssc:Real ... ssc:Binary
+
+
 def _connectors(element):
+    """{name: Connector} of an element's ssd:Connectors, each connector's children looked at once."""
     connectors = {}
-    for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
+    for connector in element.iterfind("ssd:Connectors/ssd:Connector", NS):
         kind, unit = "", ""
-        for candidate in TYPES + ("Binary",):
-            typed = connector.find(f"ssc:{candidate}", NS)
-            if typed is not None:
-                kind, unit = candidate, typed.get("unit", "") if candidate == "Real" else ""
+        for typed in connector:
+            if typed.tag in CONNECTOR_TYPES:
+                kind = etree.QName(typed).localname
+                unit = typed.get("unit", "") if kind == "Real" else ""
         connectors[connector.get("name")] = Connector(connector.get("name"), connector.get("kind"), kind, unit)
     return connectors
 
@@ -380,9 +384,9 @@ def read_ssp(path):
             by_name[owner].parameters.append(Parameter(variable, kind, value, origin))
         elements = system.findall("ssd:Connections/ssd:Connection", NS)
         _over_limit(len(elements), MAX_CONNECTIONS, "connections", label)
-        descriptions = {source: fmu_model_description(archive, source, label)
-                        for source in dict.fromkeys(c.source for c in components)}
-        fmus = {c.name: _Fmu(descriptions[c.source]) for c in components}
+        by_source = {source: _Fmu(fmu_model_description(archive, source, label))
+                     for source in dict.fromkeys(c.source for c in components)}
+        fmus = {c.name: by_source[c.source] for c in components}
         for component in components:
             component.parameters = [_enumeration_value(p, component, fmus[component.name], label)
                                     for p in component.parameters]
@@ -467,6 +471,11 @@ def _end(components, fmus, ssd_units, element_name, connector_name, where):
     return units.connector_side(declared, fmu_unit, f"{where}: connector {element_name}.{connector_name}")
 
 
+LINEAR_TRANSFORMATION = f"{{{NS['ssc']}}}LinearTransformation"
+OTHER_TRANSFORMATIONS = frozenset(f"{{{NS['ssc']}}}{kind}MappingTransformation"
+                                  for kind in ("Boolean", "Integer", "Enumeration"))
+
+
 def _connection(element, components, fmus, ssd_units, label):
     start_element, end_element = element.get("startElement"), element.get("endElement")
     start_connector, end_connector = element.get("startConnector"), element.get("endConnector")
@@ -489,14 +498,12 @@ def _connection(element, components, fmus, ssd_units, label):
             raise SspError(f"{label}: connection {text}: connector {element_name}.{connector} has type "
                            f"{connectors[connector].type}; only Real connections are supported")
     transformation = units.IDENTITY
-    linear = element.find("ssc:LinearTransformation", NS)
-    if linear is not None:
-        transformation = (_float(linear.get("factor", "1"), f"{label}: connection {text}: factor"),
-                          _float(linear.get("offset", "0"), f"{label}: connection {text}: offset"))
-    for other in ("ssc:BooleanMappingTransformation", "ssc:IntegerMappingTransformation",
-                  "ssc:EnumerationMappingTransformation"):
-        if element.find(other, NS) is not None:
-            raise SspError(f"{label}: connection {text}: {other} is not supported")
+    for child in element:  # at most one transformation, and annotations (SSP 1.0 schema)
+        if child.tag == LINEAR_TRANSFORMATION:
+            transformation = (_float(child.get("factor", "1"), f"{label}: connection {text}: factor"),
+                              _float(child.get("offset", "0"), f"{label}: connection {text}: offset"))
+        elif child.tag in OTHER_TRANSFORMATIONS:
+            raise SspError(f"{label}: connection {text}: ssc:{etree.QName(child).localname} is not supported")
     where = f"{label}: connection {text}"
     suppress = element.get("suppressUnitConversion") in ("true", "1")
     factor, offset = units.connection_map(_end(components, fmus, ssd_units, start_element, start_connector, where),
