@@ -3,7 +3,8 @@
 A mutated copy of a built benchmark archive (hypothesis draws the mutations) runs in the
 worker process of tests/fmu_host.py, so a crash fails that case instead of pytest, and
 a hang fails on the worker's timeout. Never a crash, a hang, a NaN or an unexpected
-exception.
+exception. The texts include SSP versions (2.0 is read when it uses 1.0 features only), units
+(checked across every connection) and an SSP 2.0 connector kind (refused by name).
 """
 import copy
 import zipfile
@@ -20,7 +21,7 @@ SSD = "SystemStructure.ssd"
 STOP_TIME = 0.01  # 100 steps of the benchmark's 1e-4 s
 TEXTS = ["", "x", "NaN", "-INF", "-1", "0", "1e-3", "0.5", "1e308", "true", "plant", "controller", "d_y", "u",
          "resources/UdeSmc.fmu", "resources/../SystemStructure.ssd", "/etc/passwd", "http://example.com/x.fmu",
-         "input", "output", "parameter", "inout"]
+         "input", "output", "parameter", "inout", "2.0", "1.1", "m/s", "rad", "structuralParameter"]
 XML_CHARACTERS = st.characters(blacklist_categories=("Cs", "Cc"))  # what an XML attribute can hold
 DOCTYPE = '<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]>'
 
