@@ -22,6 +22,8 @@ Operations act on one instance of the FMU:
     ["deserialize", hex]                  fmi2DeSerializeFMUstate: value = a new state index
     ["set_string_bytes", vr, hex]         fmi2SetString of one value given as raw bytes (any encoding)
     ["set_null_state"]                    fmi2SetFMUstate(c, NULL)
+    ["fmi", function, t]                  any fmi2 function through the bare C function, with plain arguments
+                                          (see _Instance.fmi); t: the communication point of fmi2DoStep
 A request {"system": path, "stop_time": T} runs the .ssp with auv_cosim.master.simulate instead:
 response {"outcome": "ran", "finite": all values finite, "rows": n}, or {"outcome":
 "SspError" or "CosimError", "message": ...}, or {"outcome": "unexpected", "message": ...}
@@ -43,6 +45,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve()
 ERROR = 3  # fmi2Error
 FATAL = 4  # fmi2Fatal
+_TAKEN = object()  # stands for the address of the FMU state a bare call gives (_Instance.fmi)
 
 
 # -- the worker ------------------------------------------------------------------------
@@ -117,6 +120,8 @@ class _Instance:
             return len(self.states) - 1
         if operation in ("set_string_bytes", "set_null_state"):
             return self._raw(operation, *arguments)
+        if operation == "fmi":
+            return self.fmi(*arguments)
         raise ValueError(f"unknown operation {operation!r}")
 
     def _raw(self, operation, *arguments):
@@ -135,6 +140,81 @@ class _Instance:
         if status >= ERROR:
             raise FMICallException(operation, status)
         return None
+
+    def fmi(self, function, t=0.0):
+        """Call the fmi2 function by its bare C symbol with plain arguments: the first Real output to get, the
+        first Real input (or nothing) to set, nothing of the other types, the last FMU state taken, the status
+        kinds each status function is meant for; fmi2DoStep from t by 0.1. Raises on a status >= fmi2Error."""
+        import ctypes
+
+        from fmpy.fmi1 import FMICallException
+
+        # the FMU's binary again, whose functions have no argument types yet (fmpy set those of its handle)
+        library, component = ctypes.CDLL(self.slave.dll._name), ctypes.c_void_p(self.slave.component)
+        if function in ("fmi2GetTypesPlatform", "fmi2GetVersion"):
+            getattr(library, function).restype = ctypes.c_char_p
+            return getattr(library, function)().decode()
+        status = self._fmi_call(ctypes, library, component, function, t)
+        if function == "fmi2FreeInstance":
+            self.slave.component = None
+            return None
+        if status >= ERROR:
+            raise FMICallException(function, status)
+        return status
+
+    def _fmi_call(self, ctypes, library, component, function, t):
+        """The status of one bare fmi2 call (see fmi)."""
+        real, size, pointer = ctypes.c_double, ctypes.c_size_t, ctypes.c_void_p
+        outputs = [v.valueReference for v in self.description.modelVariables if v.causality == "output"]
+        inputs = [v for v in self.description.modelVariables if v.causality == "input" and v.type == "Real"]
+        one = (ctypes.c_uint * 1)(outputs[0])
+        values, orders, value = (real * 1)(0.0), (ctypes.c_int * 1)(1), real(0.0)
+        state = self.states[-1] if self.states else pointer(None)
+        call = getattr(library, function)
+        if function in ("fmi2GetReal", "fmi2GetDirectionalDerivative", "fmi2GetRealOutputDerivatives",
+                        "fmi2SetRealInputDerivatives"):
+            arguments = {"fmi2GetReal": (one, size(1), values),
+                         "fmi2GetDirectionalDerivative": (one, size(1), one, size(1), values, values)}.get(
+                function, (one, size(1), orders, values))
+        elif function == "fmi2SetReal":
+            setting = (ctypes.c_uint * 1)(inputs[0].valueReference) if inputs else one
+            arguments = (setting, size(len(inputs[:1])), (real * 1)(float(inputs[0].start) if inputs else 0.0))
+        elif function.startswith(("fmi2Get", "fmi2Set")) and function[7:] in ("Integer", "Boolean", "String"):
+            arguments = (one, size(0), (ctypes.c_int * 1)(0) if function[7:] != "String" else (pointer * 1)())
+        else:
+            arguments = self._state_arguments(ctypes, library, component, function, state, t)
+        if function == "fmi2FreeInstance":
+            call(component)
+            return 0
+        taken = pointer(None)  # the FMU state fmi2GetFMUstate and fmi2DeSerializeFMUstate give
+        status = call(component, *(ctypes.byref(taken) if argument is _TAKEN else argument for argument in arguments))
+        if taken.value:
+            self.states.append(taken)
+        return status
+
+    def _state_arguments(self, ctypes, library, component, function, state, t):
+        """The arguments after the component of the fmi2 functions that are no getter or setter of variables."""
+        real, size, pointer = ctypes.c_double, ctypes.c_size_t, ctypes.c_void_p
+        if function in ("fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"):
+            length = size(0)
+            library.fmi2SerializedFMUstateSize(component, state, ctypes.byref(length))
+            data = ctypes.create_string_buffer(length.value)
+            library.fmi2SerializeFMUstate(component, state, data, length)
+            if function == "fmi2SerializeFMUstate":
+                return state, data, length
+            return data, length, _TAKEN
+        status_kinds = {"fmi2GetStatus": 0, "fmi2GetRealStatus": 2, "fmi2GetIntegerStatus": 0,
+                        "fmi2GetBooleanStatus": 3, "fmi2GetStringStatus": 1}
+        if function in status_kinds:
+            return ctypes.c_int(status_kinds[function]), ctypes.byref(real(0.0))
+        if function == "fmi2GetFMUstate":
+            return (_TAKEN,)
+        if function == "fmi2FreeFMUstate":
+            return (ctypes.byref(self.states.pop() if self.states else pointer(None)),)
+        return {"fmi2SetDebugLogging": (ctypes.c_int(1), size(0), pointer(None)),
+                "fmi2SetupExperiment": (ctypes.c_int(0), real(0.0), real(0.0), ctypes.c_int(0), real(0.0)),
+                "fmi2SetFMUstate": (state,), "fmi2SerializedFMUstateSize": (state, ctypes.byref(size(0))),
+                "fmi2DoStep": (real(t), real(0.1), ctypes.c_int(1))}.get(function, ())
 
     def free(self):
         if self.slave.component is not None:
