@@ -88,7 +88,8 @@ def test_many_small_fmus_pass_each_limit_but_not_the_archives_budget(fmu_dir, tm
                 extract_fmu(archive, f"resources/F{i}.fmu", run / f"fmu{i}", "many.ssp")
         budget = budget_of(archive, "many.ssp")
     message = str(error.value)
-    assert message.startswith("many.ssp: resources/F") and ": entry 'resources/zeros.bin': unpacking stopped at" in message
+    assert message.startswith("many.ssp: resources/F")
+    assert ": entry 'resources/zeros.bin': unpacking stopped at" in message
     assert f"past the budget of many.ssp: {archive_module._size(budget.limit)} (100 times its" in message
     assert budget.limit == max(RATIO_FROM, MAX_RATIO * packed) and budget.used <= budget.limit
     assert bytes_under(run) <= budget.limit  # the chunk that would pass the budget is not written
