@@ -16,6 +16,7 @@ Operations act on one instance of the FMU:
     ["get", [name, ...]]                  fmi2GetReal: value = the values
     ["get_outputs"]                       fmi2GetReal of every Real output: value = {name: value}
     ["step", t, h]                        fmi2DoStep(t, h)
+    ["step_at_state_time", index, h]      fmi2DoStep(t, h) from the time t the FMU state taken (a project FMU's) holds
     ["get_state"]                         fmi2GetFMUstate: value = an index into the states taken
     ["set_state", index]                  fmi2SetFMUstate
     ["serialize", index]                  fmi2SerializeFMUstate: value = the bytes as hex
@@ -108,6 +109,9 @@ class _Instance:
             return dict(zip((v.name for v in outputs), slave.getReal([v.valueReference for v in outputs])))
         if operation == "step":
             return slave.doStep(arguments[0], arguments[1])
+        if operation == "step_at_state_time":
+            payload = bytes(slave.serializeFMUstate(self.states[arguments[0]])).split(b"\n", 1)[1]
+            return slave.doStep(json.loads(payload)["time"], arguments[1])
         if operation == "get_state":
             self.states.append(slave.getFMUstate())
             return len(self.states) - 1

@@ -18,6 +18,7 @@ FIELDS = frozenset({"fmu", "mode", "damage", "start_time", "time", "previous_ste
 INITIALISED_MODES = ("stepComplete", "terminated")  # a state taken in these holds the model's internal state
 MODES = ("instantiated", "initializationMode") + INITIALISED_MODES
 GENERATOR_WORD = 2 ** 32  # the integers of an internal state (counters, indices, generator words) are below it
+GENERATOR_WORDS = 625  # random.Random.getstate(): 624 words of the Mersenne Twister and its position
 
 
 def to_bytes(state):
@@ -92,8 +93,16 @@ def _times_problem(state):
 def internal_problem(internal, reference, where="internal state"):
     """Why internal is not an internal state of the form of reference (the internal state of a model built
     from the same parameters), or None: the same nesting, dict keys and list lengths; at every leaf the same
-    type, floats finite, integers in [0, 2^32); None where the reference has None may also be a float
-    (a generator's cached normal deviate)."""
+    type, floats finite, integers in [0, 2^32); in the state of a random generator the cached normal deviate
+    may be None or a float."""
+    if _is_generator_state(reference):
+        if not (isinstance(internal, list) and len(internal) == 3):
+            return f"its {where} is not the state of a random generator"
+        version, words, cached = internal
+        problem = internal_problem([version, words], reference[:2], where)
+        if problem is None and not (cached is None or (type(cached) is float and math.isfinite(cached))):
+            problem = f"its {where}[2] = {cached!r} is neither None nor a finite float"
+        return problem
     if isinstance(reference, dict):
         if not isinstance(internal, dict) or set(internal) != set(reference):
             return f"its {where} is not a dict with the keys {', '.join(sorted(reference))}"
@@ -106,9 +115,13 @@ def internal_problem(internal, reference, where="internal state"):
     return _leaf_problem(internal, reference, where)
 
 
+def _is_generator_state(value):
+    """True for the state of Python's random.Random as a list: [version, 625 integers, cached normal deviate]."""
+    return (isinstance(value, list) and len(value) == 3 and type(value[0]) is int and isinstance(value[1], list)
+            and len(value[1]) == GENERATOR_WORDS and (value[2] is None or type(value[2]) is float))
+
+
 def _leaf_problem(value, reference, where):
-    if reference is None and (value is None or type(value) is float):
-        return None if value is None or math.isfinite(value) else f"its {where} = {value!r} is not finite"
     if type(value) is not type(reference):
         return f"its {where} = {value!r} is not a {type(reference).__name__}"
     if type(value) is float and not math.isfinite(value):
