@@ -4,9 +4,11 @@ project's generic controllers declaring the units they are joined to."""
 import math
 import zipfile
 
+import numpy as np
 import pytest
 from lxml import etree
 
+from auv_cosim.master import simulate
 from auv_cosim.ssp import units
 from auv_cosim.ssp.reader import NS, read_ssp
 from auv_cosim.ssp.scenarios import SYSTEMS
@@ -215,3 +217,22 @@ def test_generic_controller_connectors_say_the_units_they_are_joined_to():
         plane = [c for c in system.components if c.controller is not None]
         if system.family == "auv":
             assert connector(root, plane[-1].name, "x1").get("unit") == "rad/s", name  # diving: q
+
+
+def test_the_master_applies_a_unit_conversion_as_the_equivalent_transformation(fmu_dir, tmp_path):
+    """The benchmark controller's x1 declared in cm against the plant's x1 declared in m runs bit for bit as the
+    same system without units and an ssc:LinearTransformation of factor 100 on that connection."""
+    root = document(fmu_dir, BASE)
+    add_unit(root, "m", m=1)
+    add_unit(root, "cm", m=1, factor=0.01)
+    connector(root, "plant", "x1").set("unit", "m")
+    connector(root, "controller", "x1").set("unit", "cm")
+    converted = simulate(with_document(fmu_dir, tmp_path, BASE, root), stop_time=0.05)
+    root = document(fmu_dir, BASE)
+    (wire,) = root.xpath("//ssd:Connection[@endElement='controller'][@endConnector='x1']", namespaces=NS)
+    etree.SubElement(wire, f"{{{NS['ssc']}}}LinearTransformation", factor="100.0")
+    transformed = simulate(with_document(fmu_dir, tmp_path, BASE, root), stop_time=0.05)
+    assert converted.dtype == transformed.dtype
+    assert all(np.array_equal(converted[n], transformed[n]) for n in converted.dtype.names)
+    plain = simulate(fmu_dir / BASE, stop_time=0.05)
+    assert not np.array_equal(plain["controller.u"], converted["controller.u"])  # the factor changed the run
