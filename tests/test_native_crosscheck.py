@@ -12,13 +12,34 @@ import pytest
 
 from auv_cosim.build.native import GENERATION_TOOL, native_fmus
 from auv_cosim.master import simulate
+from auv_cosim.ssp.scenarios import SYSTEMS
 from tests.native_support import Driven, native_folder, recorded_inputs, run
 
 NATIVE = tuple(native_fmus())
+NATIVE_SYSTEMS = tuple(name for name, system in SYSTEMS.items()
+                       if {component.fmu for component in system.components} <= set(NATIVE))
 BENCHMARK = {"A11": 0.0, "A12": 1.0, "A13": 0.0, "A21": 0.0, "A22": 0.0, "A23": 1.0, "A31": 0.0, "A32": 0.0,
              "A33": 0.0, "B1": 0.0, "B2": 0.0, "B3": 1.0, "S1": 1.0, "S2": 0.96, "S3": 0.2}
 LIMITED = {"u_saturation": True, "u_limit": 0.3}
+FINS = {"fin_actuator": True, "fin_limit": 0.3}
 CASES = {  # FMU -> parameter sets, each run with recorded inputs in both variants
+    "AuvPlant": [{}, {"uncertainty": 0.2}, {"uncertainty": -0.35, "uncertainty_seed": 7, "depth_sign": -1},
+                 {"fin_saturation": True, "u0": 1.5, "rho": 1025.0, "psi_0": 0.3, "z_0": -2.0}, FINS,
+                 {**FINS, "fin_time_constant": 0.0, "fin_rate_limit": 2.0}, {**FINS, "fin_time_constant": 0.8}],
+    "Reference": [
+        {"depth_start_time": 1.0, "depth_period": 6.0},
+        {"heading_mode": "steps", "heading_amplitude": 0.3, "heading_start_time": 0.5, "heading_period": 8.0,
+         "depth_mode": "constant", "depth_offset": -3.0, "depth_sign": -1, "u0": 1.5},
+        {"heading_mode": "steps_limited", "heading_amplitude": -0.1, "heading_rate_limit": 0.2,
+         "heading_acceleration_limit": 0.5, "heading_jerk_time": 0.5, "heading_start_time": 2.0,
+         "depth_mode": "steps_limited", "depth_start_time": 0.5},
+        {"heading_mode": "steps_limited", "heading_amplitude": 0.05, "heading_rate_limit": 0.1,
+         "heading_acceleration_limit": 0.2, "heading_jerk_time": 0.1, "heading_start_time": 0.0,
+         "heading_period": 9.0, "depth_mode": "sine", "depth_amplitude": 1.5, "depth_omega": 0.7},
+        {"heading_mode": "constant", "heading_offset": 0.4, "depth_mode": "steps_limited", "depth_amplitude": 0.4,
+         "depth_period": 10.0, "depth_start_time": 0.2},
+    ],
+    "LqiController": [{}, LIMITED, {"Kx1": -1.0, "Kx2": -2.0, "Kx3": -0.5, "Ki": -0.3, **LIMITED}],
     "ThirdOrderPlant": [{}, {"x1_0": -0.3, "x2_0": 2.5, "x3_0": 1e-3}],
     "OceanCurrent": [
         {},
@@ -122,17 +143,18 @@ def _native_systems(native):
     return sorted(path.stem for path in native.glob("*.ssp"))
 
 
-def test_every_benchmark_system_has_a_native_variant(native):
-    assert _native_systems(native) == [f"benchmark-{current}-{controller}" for current in ("fast", "slow")
-                                       for controller in ("signdo", "sta", "ude")]
+def test_every_system_whose_fmus_all_are_native_has_a_native_variant(native):
+    assert _native_systems(native) == sorted(NATIVE_SYSTEMS)
+    assert len(NATIVE_SYSTEMS) == 31  # the 6 benchmark systems, the 13 AUV systems and the 12 with designed fins
 
 
-@pytest.mark.parametrize("system", ["benchmark-fast-signdo", "benchmark-fast-sta", "benchmark-fast-ude",
-                                    "benchmark-slow-signdo", "benchmark-slow-sta", "benchmark-slow-ude"])
+@pytest.mark.parametrize("system", NATIVE_SYSTEMS)
 def test_every_native_system_gives_every_column_bit_for_bit(fmu_dir, native, system):
-    python = simulate(fmu_dir / f"{system}.ssp", stop_time=8.0)
-    native_table = simulate(native / f"{system}.ssp", stop_time=8.0)
-    assert python.dtype.names == native_table.dtype.names and len(python) == 80001
+    """Through the depth steps at 10 s of the AUV systems (12 s at h = 1e-3), 2 s of the benchmark at 1e-4."""
+    stop = 2.0 if system.startswith("benchmark") else 12.0
+    python = simulate(fmu_dir / f"{system}.ssp", stop_time=stop)
+    native_table = simulate(native / f"{system}.ssp", stop_time=stop)
+    assert python.dtype.names == native_table.dtype.names and len(python) in (12001, 20001)
     for column in python.dtype.names:
         assert np.array_equal(python[column].view(np.uint64), native_table[column].view(np.uint64)), column
 

@@ -35,11 +35,17 @@ LAYER_FILES = ("fmi/fmi2_layer.c", "fmi/values.c", "fmi/fmu_state.c", "fmi/layer
                "fmi/fmi2Functions.h", "fmi/fmi2FunctionTypes.h", "fmi/fmi2TypesPlatform.h")
 SMC_FILES = ("models/sliding_mode.c", "models/sliding_mode.h")
 MODEL_FILES = {  # FMU -> its model's source files, under native/
+    "AuvPlant": ("models/auv_plant.c", "models/auv_planes.c", "models/auv_planes.h", "models/fin_actuator.c",
+                 "models/fin_actuator.h", "models/linear3.c", "models/linear3.h", "models/python_random.c",
+                 "models/python_random.h"),
     "ThirdOrderPlant": ("models/third_order_plant.c", "models/linear3.c", "models/linear3.h"),
+    "Reference": ("models/reference.c", "models/auv_planes.c", "models/auv_planes.h", "models/python_random.c",
+                  "models/python_random.h"),
     "OceanCurrent": ("models/ocean_current.c", "models/python_random.c", "models/python_random.h"),
     "SignDoSmc": ("models/sign_do_smc.c",) + SMC_FILES,
     "UdeSmc": ("models/ude_smc.c",) + SMC_FILES,
     "StaSmc": ("models/sta_smc.c",) + SMC_FILES,
+    "LqiController": ("models/lqi_controller.c",),
 }
 GENERATED_FILES = ("fmu_variables.h", "fmu_variables.c")
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden")
