@@ -10,15 +10,15 @@ from tests.native_support import FMI_ERROR, Driven, native_folder, recorded_inpu
 
 # FMI 2.0.4, section 4.2.4 (the table of the co-simulation calling sequence): the states in which each
 # function may be called, written here from the standard, independently of native/fmi/fmi2_layer.c.
-ALL = {"Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"}
+ALL = {"instantiated", "initializationMode", "stepComplete", "terminated", "error"}
 LEGAL = {
-    "setupExperiment": {"Instantiated"},
-    "enterInitializationMode": {"Instantiated"},
-    "exitInitializationMode": {"InitializationMode"},
-    "doStep": {"StepComplete"},
-    "terminate": {"StepComplete"},
-    "getReal": {"InitializationMode", "StepComplete", "Terminated", "Error"},
-    "setReal": {"Instantiated", "InitializationMode", "StepComplete"},
+    "setupExperiment": {"instantiated"},
+    "enterInitializationMode": {"instantiated"},
+    "exitInitializationMode": {"initializationMode"},
+    "doStep": {"stepComplete"},
+    "terminate": {"stepComplete"},
+    "getReal": {"initializationMode", "stepComplete", "terminated", "error"},
+    "setReal": {"instantiated", "initializationMode", "stepComplete"},
     "reset": ALL,
     "getFMUstate": ALL,
 }
@@ -33,18 +33,18 @@ def native(fmu_dir):
 def _in_state(path, state):
     """A fresh instance of the FMU at path brought into the named FMI state."""
     driven = Driven(path)
-    if state == "Instantiated":
+    if state == "instantiated":
         return driven
     driven.fmu.setupExperiment(startTime=0.0)
     driven.fmu.enterInitializationMode()
-    if state == "InitializationMode":
+    if state == "initializationMode":
         return driven
-    if state == "Error":
+    if state == "error":
         driven.set("x1_0", math.inf)
         assert driven.status("exitInitializationMode") == FMI_ERROR
         return driven
     driven.fmu.exitInitializationMode()
-    if state == "Terminated":
+    if state == "terminated":
         driven.fmu.terminate()
     return driven
 
@@ -61,13 +61,13 @@ def test_each_function_is_legal_exactly_in_the_states_of_the_standard(native, fu
     driven = _in_state(native / "ThirdOrderPlant.fmu", state)
     before = len(driven.errors())
     status = _call(driven, function)
-    refusals = [m for m in driven.errors()[before:] if "is not allowed in the state" in m]
+    refusals = [m for m in driven.errors()[before:] if "is not allowed in state" in m]
     if state in LEGAL[function]:
         assert not refusals, refusals
     else:
         assert status == FMI_ERROR
         assert len(refusals) == 1 and f"fmi2{function[0].upper()}{function[1:]}" in refusals[0] \
-            and f"the state {state}" in refusals[0], refusals
+            and f"in state {state}" in refusals[0], refusals
     driven.free()
 
 
@@ -110,6 +110,15 @@ BAD_PARAMETERS = [  # FMU, the parameters set: each refused by a check, by the c
     ("OceanCurrent", {"seed": -3}),
     ("OceanCurrent", {"gm_limit": -1.0}),
     ("OceanCurrent", {"Vc_time_constant": math.inf}),
+    ("AuvPlant", {"uncertainty": 1.0}),
+    ("AuvPlant", {"S_z1": 0.0, "S_z2": 0.0, "S_z3": 0.0}),  # the surface does not see b
+    ("AuvPlant", {"fin_actuator": True, "fin_time_constant": -0.1}),
+    ("Reference", {"depth_tau": 0.0}),
+    ("Reference", {"depth_period": 0.5}),  # shorter than 0.6 time constants of the smoothing
+    ("Reference", {"heading_mode": "steps", "heading_period": 1.0}),  # shorter than the sway response allows
+    ("Reference", {"heading_mode": "steps_limited", "heading_period": 3.0}),  # shorter than a transition
+    ("Reference", {"depth_mode": "steps_limited", "depth_jerk_time": 1e-320}),  # the jerk limit overflows
+    ("LqiController", {"B1": 0.0, "B2": 0.0, "B3": 0.0}),
 ]
 
 
@@ -138,8 +147,8 @@ def test_values_are_named_as_python_repr_names_them(native):
     for value in values:
         driven.fmu.reset()
         assert driven.initialise({"K3": -value}) == FMI_ERROR
-        assert driven.errors()[-1] == (f"component: K3 = {-value!r} must be non-negative and finite "
-                                       "(0 <= K3 < inf)"), value
+        assert driven.errors()[-1] == (f"component: initialisation failed: K3 = {-value!r} must be non-negative "
+                                       "and finite (0 <= K3 < inf)"), value
     driven.free()
 
 
@@ -232,6 +241,9 @@ def _stepped(driven, inputs, first=0):
                       "Vc_profile": "gauss_markov", "seed": 11}),
     ("StaSmc", {"discretisation": "implicit", "u_saturation": True, "u_limit": 0.3}),
     ("UdeSmc", {"u_saturation": True, "u_limit": 0.3}),
+    ("AuvPlant", {"fin_actuator": True, "uncertainty": 0.2, "uncertainty_seed": 3}),
+    ("Reference", {"heading_mode": "steps_limited", "heading_start_time": 0.1, "depth_start_time": 0.2}),
+    ("LqiController", {"u_saturation": True, "u_limit": 0.3}),
 ])
 def test_fmu_state_restores_everything_bit_for_bit(native, fmu, parameters):
     driven = Driven(native / f"{fmu}.fmu")
@@ -292,7 +304,8 @@ def test_states_of_another_fmu_or_other_parameters_are_refused(native):
         driven.free()
 
 
-@pytest.mark.parametrize("fmu", ["ThirdOrderPlant", "OceanCurrent", "SignDoSmc", "UdeSmc", "StaSmc"])
+@pytest.mark.parametrize("fmu", ["ThirdOrderPlant", "OceanCurrent", "SignDoSmc", "UdeSmc", "StaSmc", "AuvPlant",
+                                 "Reference", "LqiController"])
 def test_runs_are_deterministic(native, fmu):
     path = native / f"{fmu}.fmu"
     parameters = {"profile_y": "gauss_markov", "gm_sample_time": 0.002} if fmu == "OceanCurrent" else {}
@@ -323,7 +336,7 @@ def test_an_error_state_is_left_by_setting_a_saved_state(native):
     driven.fmu.setReal([driven.vr("u")], [math.nan])
     assert driven.status("doStep", 0.0, H) == FMI_ERROR
     assert driven.status("doStep", 0.0, H) == FMI_ERROR
-    assert "not allowed in the state Error (after: plant at t = 0.0: input u = nan" in driven.errors()[-1]
+    assert "not allowed in state error (after: plant at t = 0.0: input u = nan" in driven.errors()[-1]
     driven.fmu.setFMUstate(state)
     driven.fmu.setReal([driven.vr("u")], [0.0])
     assert driven.status("doStep", 0.0, H) == 0

@@ -6,7 +6,8 @@ and the list of source files. Its variables, value references, units, ranges, de
 are the pythonfmu FMU's. The C sources are the shared FMI layer (native/fmi/) and the model's own files
 (native/models/); the build adds, generated from the description, ``fmu_variables.h`` (a VR_<name> per
 variable) and ``fmu_variables.c`` (the table of every variable: type, causality, start value, unit and
-the check of its values). The FMU ships them in ``sources/`` with ``sources/buildDescription.xml`` (the
+the check of its values), and ``fmi2_calling_sequence.h``, the FMI 2.0 state table of
+auv_cosim.fmi.calling_sequence that the pythonfmu FMUs' status shim is compiled with too. The FMU ships them in ``sources/`` with ``sources/buildDescription.xml`` (the
 source-FMU description that fmpy.build.build_platform_binary reads) and the binary
 ``binaries/linux64/<id>.so``, compiled with ``gcc -std=c99 -O2 -ffp-contract=off``.
 
@@ -29,7 +30,7 @@ from pathlib import Path
 
 from auv_cosim import registry
 from auv_cosim.build.fmus import BuildError, build_all
-from auv_cosim.fmi import checks
+from auv_cosim.fmi import calling_sequence, checks
 
 LAYER_FILES = ("fmi/fmi2_layer.c", "fmi/values.c", "fmi/fmu_state.c", "fmi/layer.h", "fmi/model.h",
                "fmi/fmi2Functions.h", "fmi/fmi2FunctionTypes.h", "fmi/fmi2TypesPlatform.h")
@@ -47,7 +48,6 @@ MODEL_FILES = {  # FMU -> its model's source files, under native/
     "StaSmc": ("models/sta_smc.c",) + SMC_FILES,
     "LqiController": ("models/lqi_controller.c",),
 }
-GENERATED_FILES = ("fmu_variables.h", "fmu_variables.c")
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden")
 LINK_FLAGS = ("-Wl,--no-undefined", "-lm")
 GENERATION_TOOL = "auv-cosim native (C99)"
@@ -182,11 +182,11 @@ def _source_files(fmu):
 
 
 def _guid(fmu, model_description, files):
-    """A GUID that changes whenever the variables or a source file change: uuid5 of their contents."""
+    """A GUID that changes whenever the variables, the state table or a source file change: uuid5 of them."""
     root = ET.fromstring(model_description)
     for attribute in ("guid", "generationDateAndTime"):
         root.attrib.pop(attribute, None)
-    digest = hashlib.sha256(ET.tostring(root))
+    digest = hashlib.sha256(ET.tostring(root) + calling_sequence.c_header().encode())
     for name in sorted(files):
         digest.update(name.encode() + b"\0" + files[name].read_bytes())
     return str(uuid.uuid5(GUID_NAMESPACE, f"{fmu}:{digest.hexdigest()}"))
@@ -243,6 +243,7 @@ def write_sources(fmu, folder, model_description):
         shutil.copyfile(path, folder / name)
     (folder / "fmu_variables.h").write_text(variables_header(description))
     (folder / "fmu_variables.c").write_text(variables_source(description, guid))
+    (folder / "fmi2_calling_sequence.h").write_text(calling_sequence.c_header())
     c_files = sorted(path.name for path in folder.glob("*.c"))
     (folder / "buildDescription.xml").write_bytes(build_description(fmu, c_files))
     return guid, c_files

@@ -2,8 +2,9 @@
  * The FMI 2.0 co-simulation functions of every native auv-cosim FMU: one small layer over a model
  * (model.h), with the guarantees of the pythonfmu FMUs (docs/fmu-guarantees.md, docs/native.md):
  * - every argument checked; a bad one gives fmi2Error and a logged message, and changes nothing;
- * - the FMI 2.0 state machine: CALLS below says in which states each function is legal; any other
- *   call gives fmi2Error naming the function and the state;
+ * - the FMI 2.0 state machine: the project's table (auv_cosim/fmi/calling_sequence.py, generated into
+ *   fmi2_calling_sequence.h) says in which states each function is legal; any other call gives fmi2Error
+ *   naming the function and the state;
  * - every parameter checked when initialisation mode is left, every input and output at every step:
  *   fmi2Error and a message naming the variable, its value and the accepted range; the outputs keep
  *   their values; the instance is then in the Error state (FMI 2.0: go on from a saved FMU state, or
@@ -22,58 +23,13 @@
 
 #include "layer.h"
 
-#define COMMON_STATES MODES_ALL /* every state but Fatal */
-#define GET_STATES (MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_STEP_FAILED | MODE_STEP_CANCELED \
-                    | MODE_TERMINATED | MODE_ERROR)
-#define SET_STATES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE)
-
-/* Which FMI 2.0 co-simulation function is legal in which state (FMI 2.0.4, section 4.2.4, the table of
- * the state machine of the calling sequence from master to slave). */
-typedef struct {
-    const char *function;
-    int states;
-} Call;
-
-enum {
-    CALL_SET_DEBUG_LOGGING, CALL_FREE_INSTANCE, CALL_SETUP_EXPERIMENT, CALL_ENTER_INITIALIZATION_MODE,
-    CALL_EXIT_INITIALIZATION_MODE, CALL_TERMINATE, CALL_RESET, CALL_GET, CALL_SET, CALL_FMU_STATE,
-    CALL_DIRECTIONAL_DERIVATIVE, CALL_SET_INPUT_DERIVATIVES, CALL_GET_OUTPUT_DERIVATIVES, CALL_DO_STEP,
-    CALL_CANCEL_STEP, CALL_GET_STATUS
-};
-
-static const Call CALLS[] = {
-    [CALL_SET_DEBUG_LOGGING] = {"fmi2SetDebugLogging", COMMON_STATES},
-    [CALL_FREE_INSTANCE] = {"fmi2FreeInstance", COMMON_STATES},
-    [CALL_SETUP_EXPERIMENT] = {"fmi2SetupExperiment", MODE_INSTANTIATED},
-    [CALL_ENTER_INITIALIZATION_MODE] = {"fmi2EnterInitializationMode", MODE_INSTANTIATED},
-    [CALL_EXIT_INITIALIZATION_MODE] = {"fmi2ExitInitializationMode", MODE_INITIALIZATION},
-    [CALL_TERMINATE] = {"fmi2Terminate", MODE_STEP_COMPLETE | MODE_STEP_FAILED},
-    [CALL_RESET] = {"fmi2Reset", COMMON_STATES},
-    [CALL_GET] = {"fmi2Get<Type>", GET_STATES},
-    [CALL_SET] = {"fmi2Set<Type>", SET_STATES},
-    [CALL_FMU_STATE] = {"the FMU-state functions", COMMON_STATES},
-    [CALL_DIRECTIONAL_DERIVATIVE] = {"fmi2GetDirectionalDerivative", GET_STATES},
-    [CALL_SET_INPUT_DERIVATIVES] = {"fmi2SetRealInputDerivatives", SET_STATES},
-    [CALL_GET_OUTPUT_DERIVATIVES] = {"fmi2GetRealOutputDerivatives",
-                                     MODE_STEP_COMPLETE | MODE_STEP_FAILED | MODE_STEP_CANCELED | MODE_TERMINATED
-                                         | MODE_ERROR},
-    [CALL_DO_STEP] = {"fmi2DoStep", MODE_STEP_COMPLETE},
-    [CALL_CANCEL_STEP] = {"fmi2CancelStep", 0}, /* only in StepInProgress: doStep never returns fmi2Pending */
-    [CALL_GET_STATUS] = {"fmi2Get<Type>Status", MODE_STEP_COMPLETE | MODE_STEP_FAILED | MODE_TERMINATED},
-};
-
+/* The name of a state (one STATE_<state> bit). */
 static const char *mode_name(Mode mode)
 {
-    switch (mode) {
-    case MODE_INSTANTIATED: return "Instantiated";
-    case MODE_INITIALIZATION: return "InitializationMode";
-    case MODE_STEP_COMPLETE: return "StepComplete";
-    case MODE_STEP_FAILED: return "StepFailed";
-    case MODE_STEP_CANCELED: return "StepCanceled";
-    case MODE_TERMINATED: return "Terminated";
-    case MODE_ERROR: return "Error";
-    default: return "Fatal";
-    }
+    for (int bit = 0; bit < STATE_COUNT; bit++)
+        if (mode == 1u << bit)
+            return STATE_NAMES[bit];
+    return "unknown";
 }
 
 static const char *const INPUTS_MUST_BE_FINITE = "inputs must be finite";
@@ -98,17 +54,17 @@ void log_error(Instance *instance, const char *format, ...)
     log_message(instance, fmi2Error, "logStatusError", text);
 }
 
-/* fmi2Error naming the function and the state, unless the call is legal in the instance's state. */
-static int illegal(Instance *instance, int call, const char *function)
+/* fmi2Error naming the function and the state, unless the call is legal in the instance's state (allowed:
+ * the ALLOWED_<function> bits of the table). */
+static int illegal(Instance *instance, unsigned allowed, const char *function)
 {
-    if (CALLS[call].states & instance->mode)
+    if (allowed & instance->mode)
         return 0;
-    const char *name = function ? function : CALLS[call].function;
-    if (instance->mode == MODE_ERROR)
-        log_error(instance, "%s: %s is not allowed in the state Error (after: %s); set a saved FMU state, or "
-                  "call fmi2Reset", instance->instance_name, name, instance->last_error);
+    if (instance->mode == STATE_error)
+        log_error(instance, "%s: %s is not allowed in state error (after: %s); set a saved FMU state, or call "
+                  "fmi2Reset", instance->instance_name, function, instance->last_error);
     else
-        log_error(instance, "%s: %s is not allowed in the state %s", instance->instance_name, name,
+        log_error(instance, "%s: %s is not allowed in state %s", instance->instance_name, function,
                   mode_name(instance->mode));
     return 1;
 }
@@ -118,15 +74,16 @@ static fmi2Status enter_error(Instance *instance, const char *text)
 {
     snprintf(instance->last_error, sizeof instance->last_error, "%s", text);
     log_error(instance, "%s", text);
-    instance->mode = MODE_ERROR;
+    instance->mode = STATE_error;
     return fmi2Error;
 }
 
-#define INSTANCE(c, call, function)                         \
+/* The instance of c, and fmi2Error unless the function is legal in its state. */
+#define INSTANCE(c, function)                               \
     Instance *instance = (Instance *)(c);                   \
     if (instance == NULL)                                   \
         return fmi2Error;                                   \
-    if (illegal(instance, call, function))                  \
+    if (illegal(instance, ALLOWED_##function, #function))   \
         return fmi2Error
 
 /* -- creation ------------------------------------------------------------------------------------- */
@@ -233,7 +190,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     instance->callbacks = *functions;
     instance->logging_on = loggingOn != fmi2False;
-    instance->mode = MODE_INSTANTIATED;
+    instance->mode = STATE_instantiated;
     instance->instance_name = malloc(strlen(instanceName) + 1);
     instance->values = calloc((size_t)fmu_info.variable_count, sizeof *instance->values);
     instance->model = calloc(1, model_state_size);
@@ -250,7 +207,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c)
 {
     Instance *instance = (Instance *)c;
-    if (instance == NULL || illegal(instance, CALL_FREE_INSTANCE, NULL))
+    if (instance == NULL || illegal(instance, ALLOWED_fmi2FreeInstance, "fmi2FreeInstance"))
         return;
     free_instance(instance);
 }
@@ -260,7 +217,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 {
     static const char *const known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal",
                                         "logAll"};
-    INSTANCE(c, CALL_SET_DEBUG_LOGGING, NULL);
+    INSTANCE(c, fmi2SetDebugLogging);
     if (nCategories > 0 && categories == NULL) {
         log_error(instance, "%s: fmi2SetDebugLogging: %zu categories but no array", instance->instance_name,
                   nCategories);
@@ -289,15 +246,15 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    INSTANCE(c, CALL_SETUP_EXPERIMENT, NULL);
+    INSTANCE(c, fmi2SetupExperiment);
     instance->start_time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    INSTANCE(c, CALL_ENTER_INITIALIZATION_MODE, NULL);
-    instance->mode = MODE_INITIALIZATION;
+    INSTANCE(c, fmi2EnterInitializationMode);
+    instance->mode = STATE_initializationMode;
     return fmi2OK;
 }
 
@@ -347,30 +304,30 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     Message message;
     char text[2 * MESSAGE_SIZE];
-    INSTANCE(c, CALL_EXIT_INITIALIZATION_MODE, NULL);
+    INSTANCE(c, fmi2ExitInitializationMode);
     instance->time = instance->start_time;
     instance->previous_step = 0.0;
     if (initialise(instance, &message)) {
-        snprintf(text, sizeof text, "%s: %s", instance->instance_name, message.text);
+        snprintf(text, sizeof text, "%s: initialisation failed: %s", instance->instance_name, message.text);
         return enter_error(instance, text);
     }
-    instance->mode = MODE_STEP_COMPLETE;
+    instance->mode = STATE_stepComplete;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    INSTANCE(c, CALL_TERMINATE, NULL);
-    instance->mode = MODE_TERMINATED;
+    INSTANCE(c, fmi2Terminate);
+    instance->mode = STATE_terminated;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    INSTANCE(c, CALL_RESET, NULL);
+    INSTANCE(c, fmi2Reset);
     set_start_values(instance);
     memset(instance->model, 0, model_state_size);
-    instance->mode = MODE_INSTANTIATED;
+    instance->mode = STATE_instantiated;
     return fmi2OK;
 }
 
@@ -408,14 +365,16 @@ static int bad_arguments(Instance *instance, const fmi2ValueReference vr[], size
 static void refresh_in_initialization(Instance *instance)
 {
     Message ignored;
-    if (instance->mode == MODE_INITIALIZATION)
+    if (instance->mode == STATE_initializationMode)
         initialise(instance, &ignored);
 }
 
 static fmi2Status get_values(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, void *values,
                              VariableType type, const char *function)
 {
-    INSTANCE(c, CALL_GET, function);
+    Instance *instance = (Instance *)c;
+    if (instance == NULL || illegal(instance, ALLOWED_fmi2GetReal, function)) /* every getter: the same states */
+        return fmi2Error;
     if (bad_arguments(instance, vr, nvr, values, type, function))
         return fmi2Error;
     refresh_in_initialization(instance);
@@ -460,7 +419,7 @@ static int settable(Instance *instance, const VariableInfo *info, const char *fu
                   instance->instance_name, function, (unsigned)info->vr, info->name);
         return 0;
     }
-    if (instance->mode == MODE_STEP_COMPLETE && info->causality == CAUSALITY_PARAMETER && !info->tunable) {
+    if (instance->mode == STATE_stepComplete && info->causality == CAUSALITY_PARAMETER && !info->tunable) {
         log_error(instance, "%s: parameter %s is fixed: it cannot change after initialisation",
                   instance->instance_name, info->name);
         return 0;
@@ -471,7 +430,9 @@ static int settable(Instance *instance, const VariableInfo *info, const char *fu
 static fmi2Status set_values(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const void *values,
                              VariableType type, const char *function)
 {
-    INSTANCE(c, CALL_SET, function);
+    Instance *instance = (Instance *)c;
+    if (instance == NULL || illegal(instance, ALLOWED_fmi2SetReal, function)) /* every setter: the same states */
+        return fmi2Error;
     if (bad_arguments(instance, vr, nvr, values, type, function))
         return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
@@ -573,7 +534,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     Message message;
     char shown[40], shown_t[40];
     (void)noSetFMUStatePriorToCurrentPoint;
-    INSTANCE(c, CALL_DO_STEP, NULL);
+    INSTANCE(c, fmi2DoStep);
     double t = currentCommunicationPoint, h = communicationStepSize;
     if (!(0.0 < h && h < INFINITY)) {
         format_real(shown, sizeof shown, h);
@@ -599,14 +560,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    INSTANCE(c, CALL_CANCEL_STEP, NULL);
+    INSTANCE(c, fmi2CancelStep);
     return fmi2Error;
 }
 
 static fmi2Status status_query(fmi2Component c, const char *function, fmi2StatusKind kind, void *value,
                                VariableType type)
 {
-    INSTANCE(c, CALL_GET_STATUS, function);
+    Instance *instance = (Instance *)c;
+    if (instance == NULL || illegal(instance, ALLOWED_fmi2GetStatus, function)) /* every status query: the same */
+        return fmi2Error;
     if (value == NULL) {
         log_error(instance, "%s: %s: the value pointer is NULL", instance->instance_name, function);
         return fmi2Error;
@@ -660,7 +623,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    INSTANCE(c, CALL_DIRECTIONAL_DERIVATIVE, NULL);
+    INSTANCE(c, fmi2GetDirectionalDerivative);
     return not_provided(instance, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative is false");
 }
 
@@ -668,7 +631,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     (void)vr, (void)nvr, (void)order, (void)value;
-    INSTANCE(c, CALL_SET_INPUT_DERIVATIVES, NULL);
+    INSTANCE(c, fmi2SetRealInputDerivatives);
     return not_provided(instance, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false (inputs are "
                         "held over each step)");
 }
@@ -677,14 +640,14 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real value[])
 {
     (void)vr, (void)nvr, (void)order, (void)value;
-    INSTANCE(c, CALL_GET_OUTPUT_DERIVATIVES, NULL);
+    INSTANCE(c, fmi2GetRealOutputDerivatives);
     return not_provided(instance, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0");
 }
 
 /* -- the FMU state ---------------------------------------------------------------------------------- */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    INSTANCE(c, CALL_FMU_STATE, "fmi2GetFMUstate");
+    INSTANCE(c, fmi2GetFMUstate);
     if (FMUstate == NULL) {
         log_error(instance, "%s: fmi2GetFMUstate: the FMUstate pointer is NULL", instance->instance_name);
         return fmi2Error;
@@ -702,7 +665,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     Message message;
-    INSTANCE(c, CALL_FMU_STATE, "fmi2SetFMUstate");
+    INSTANCE(c, fmi2SetFMUstate);
     const SavedState *state = (const SavedState *)FMUstate;
     if (restore_state(instance, state ? state->bytes : NULL, state ? state->size : 0, &message)) {
         log_error(instance, "%s: FMU state not set: %s", instance->instance_name, message.text);
@@ -713,7 +676,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    INSTANCE(c, CALL_FMU_STATE, "fmi2FreeFMUstate");
+    INSTANCE(c, fmi2FreeFMUstate);
     if (FMUstate == NULL) {
         log_error(instance, "%s: fmi2FreeFMUstate: the FMUstate pointer is NULL", instance->instance_name);
         return fmi2Error;
@@ -725,7 +688,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    INSTANCE(c, CALL_FMU_STATE, "fmi2SerializedFMUstateSize");
+    INSTANCE(c, fmi2SerializedFMUstateSize);
     if (FMUstate == NULL || size == NULL) {
         log_error(instance, "%s: fmi2SerializedFMUstateSize: the %s is NULL", instance->instance_name,
                   FMUstate == NULL ? "FMU state" : "size pointer");
@@ -737,7 +700,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
-    INSTANCE(c, CALL_FMU_STATE, "fmi2SerializeFMUstate");
+    INSTANCE(c, fmi2SerializeFMUstate);
     const SavedState *state = (const SavedState *)FMUstate;
     if (state == NULL || serializedState == NULL) {
         log_error(instance, "%s: fmi2SerializeFMUstate: the %s is NULL", instance->instance_name,
@@ -756,7 +719,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    INSTANCE(c, CALL_FMU_STATE, "fmi2DeSerializeFMUstate");
+    INSTANCE(c, fmi2DeSerializeFMUstate);
     if (serializedState == NULL || FMUstate == NULL) {
         log_error(instance, "%s: fmi2DeSerializeFMUstate: the %s is NULL", instance->instance_name,
                   serializedState == NULL ? "byte array" : "FMUstate pointer");

@@ -173,9 +173,11 @@ typedef struct {
     const unsigned char *model;
 } Decoded;
 
+/* One state bit, of the states in which an FMU state can be taken. */
 static int is_mode(int32_t mode)
 {
-    return mode > 0 && (mode & (mode - 1)) == 0 && (mode & MODES_ALL) == mode;
+    unsigned bits = (unsigned)mode;
+    return mode > 0 && (bits & (bits - 1)) == 0 && (bits & ALLOWED_fmi2GetFMUstate) == bits;
 }
 
 /* The header: magic, this FMU's identifier, the length, the CRC. 0, or 1 with the reason. */
@@ -270,7 +272,7 @@ static int check_times(const Decoded *decoded, Message *message)
         return fail(message, "its previous step %g is negative", decoded->previous_step);
     if (decoded->model_ready != 0 && decoded->model_ready != 1)
         return fail(message, "it is damaged: model flag %d", decoded->model_ready);
-    if ((decoded->mode & (MODE_STEP_COMPLETE | MODE_STEP_FAILED | MODE_STEP_CANCELED)) && !decoded->model_ready)
+    if ((decoded->mode & (STATE_stepComplete | STATE_stepFailed | STATE_stepCanceled)) && !decoded->model_ready)
         return fail(message, "it is damaged: stepping without a model");
     return 0;
 }

@@ -11,20 +11,12 @@
 #pragma GCC visibility push(hidden)
 #endif
 
-/* The states of an FMI 2.0 co-simulation slave (FMI 2.0.4, section 4.2.4), one bit each. */
-typedef enum {
-    MODE_INSTANTIATED = 1 << 0,
-    MODE_INITIALIZATION = 1 << 1,
-    MODE_STEP_COMPLETE = 1 << 2,
-    MODE_STEP_FAILED = 1 << 3,
-    MODE_STEP_CANCELED = 1 << 4,
-    MODE_TERMINATED = 1 << 5,
-    MODE_ERROR = 1 << 6,
-    MODE_FATAL = 1 << 7
-} Mode;
+/* The states of an FMI 2.0 co-simulation slave, one bit each (STATE_<state>), their names (STATE_NAMES) and
+ * the states in which each function is legal (ALLOWED_<function>): the project's one table,
+ * auv_cosim/fmi/calling_sequence.py (FMI 2.0.4, section 4.2.4), generated into fmi2_calling_sequence.h. */
+#include "fmi2_calling_sequence.h"
 
-#define MODES_ALL (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_STEP_FAILED \
-                   | MODE_STEP_CANCELED | MODE_TERMINATED | MODE_ERROR)
+typedef unsigned Mode; /* one STATE_<state> bit */
 
 typedef struct {
     char *instance_name;
