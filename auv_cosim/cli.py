@@ -69,10 +69,11 @@ def _run(args):
     """
     from auv_cosim.master import resolve_system, simulate_to_csv
     from auv_cosim.master.recorders import check_output
-    from auv_cosim.master.stops import StopRequests
     from auv_cosim.plotting import plot, read_layout
+    from auv_cosim.stop_signals import StopRequests
 
     with StopRequests() as stops:
+        stops.check("while starting")
         path = resolve_system(args.system, args.fmus)
         name = path.stem
         out = args.out or Path("results") / f"{name}.csv"
@@ -235,10 +236,10 @@ def main(argv=None):
 
 
 def _stop_requests(command):
-    """For `run`, the stop signals recorded from here until its message is printed (auv_cosim.master.stops)."""
+    """For `run`, the stop signals recorded from here until its message is printed (auv_cosim.stop_signals)."""
     if command != "run":
         return contextlib.nullcontext()
-    from auv_cosim.master.stops import StopRequests
+    from auv_cosim.stop_signals import StopRequests
 
     return StopRequests()
 

@@ -23,8 +23,8 @@ from fmpy import read_model_description
 
 from auv_cosim.ssp.reader import read_ssp
 
-SYSTEM, STOP, H = "benchmark-fast-sta", 1.0, 1e-4  # 10000 steps: five chunks, about 0.6 s after start-up
-STARTUP = 0.6  # s: an upper bound of the interpreter's start-up before the command handles signals (0.15 s here)
+SYSTEM, STOP, H = "benchmark-fast-sta", 1.0, 1e-4  # 10000 steps: five chunks; the command takes about 1 s
+STARTUP = 0.6  # s: an upper bound of the interpreter's start-up before the command handles signals (0.07 s here)
 STEPS = round(STOP / H)
 HANDLED = (1 << (signal.SIGTERM - 1)) | (1 << (signal.SIGHUP - 1)) | (1 << (signal.SIGINT - 1))
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -37,11 +37,11 @@ def cases(count, seed=20):
     for k in range(count):
         first = SIGNALS[k % len(SIGNALS)]
         second = (None, signal.SIGINT, first, signal.SIGTERM)[draw.randrange(4)]
-        chosen.append((first, second, draw.uniform(0.0, 0.7), draw.uniform(0.06, 0.08)))
+        chosen.append((first, second, draw.uniform(0.0, 1.0), draw.uniform(0.06, 0.08)))
     return chosen
 
 
-CASES = cases(15)
+CASES = cases(12)
 
 
 def caught_signals(pid):

@@ -1,7 +1,11 @@
-"""The master's errors: a failed run, an interrupted one, an unknown system name, an output it will not write."""
-import signal
+"""The master's errors: a failed run, an interrupted one, an unknown system name, an output it will not write.
 
+Interrupted lives in auv_cosim.stop_signals, which the command line loads before anything heavy.
+"""
 from auv_cosim.ssp.reader import SspError
+from auv_cosim.stop_signals import Interrupted
+
+__all__ = ["CosimError", "Interrupted", "OutputError", "UnknownSystem"]
 
 
 class UnknownSystem(SspError):
@@ -12,21 +16,6 @@ class UnknownSystem(SspError):
 class OutputError(SspError):
     """An output file the run must not or could not write (a folder, one of its inputs, a file name too long for
     the file system, more than the free disk), found before the run starts."""
-
-
-
-class Interrupted(KeyboardInterrupt):
-    """A stop signal ended the run where nothing was half-done: SIGINT (Ctrl-C), SIGTERM or SIGHUP (a
-    scheduler, a closed terminal), acted on between two chunks of steps or two stages of setting the run up.
-
-    signum: the signal (the first one, when several arrived); partial: the rows up to there (set by simulate()).
-    """
-
-    partial = None
-
-    def __init__(self, message, signum=signal.SIGINT):
-        super().__init__(message)
-        self.signum = signum
 
 
 

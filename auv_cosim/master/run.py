@@ -27,6 +27,9 @@ Coupling over one step [t_n, t_n+1], components in SSD Element order:
       components could step in parallel; a controller then sees the plant one
       step late (u_n+1 = f(x_n, r_n)).
 A connection end receives factor * start + offset (ssc:LinearTransformation).
+Integer and Boolean connections pass their value unchanged in the same order, also
+before exitInitializationMode (auv_cosim.master.plan.DiscreteWiring); their values
+are not recorded.
 
 Results stream: the steps run in chunks of CHUNK rows through a buffer of
 CHUNK + 1 rows, so memory stays flat however long the run. Each finished chunk
@@ -39,7 +42,7 @@ carries them as CosimError.partial) and the error names the component, the
 call, the time and the status. A stop signal (SIGINT from Ctrl-C, SIGTERM,
 SIGHUP) stops the run the same way (Interrupted): it is only recorded where it
 arrives, and acted on after the current chunk or stage of setting up
-(auv_cosim.master.stops), so the rows so far are kept whole, or none at all, and
+(auv_cosim.stop_signals), so the rows so far are kept whole, or none at all, and
 every temporary file is removed.
 
 Output files are checked before the system is read (recorders.check_output): a
@@ -69,7 +72,7 @@ from auv_cosim.master.plan import COUPLINGS, Plan, column_name, grid, outputs_wa
 from auv_cosim.master.recorders import CsvRecorder, TableRecorder, check_output
 from auv_cosim.master.slaves import Log, Slave
 from auv_cosim.master.stepping import CHUNK, step_chunks
-from auv_cosim.master.stops import StopRequests
+from auv_cosim.stop_signals import StopRequests
 from auv_cosim.ssp.archive import extract_fmu, open_archive
 from auv_cosim.ssp.reader import SspError, read_ssp
 
@@ -208,7 +211,7 @@ def set_up(slave, parameters, start, stop):
 def run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin):
     """One run of loaded slaves over time_grid = (start, h, steps): begin(start, stop) brings every slave
     into initialization mode with its parameters; then the rows go to the recorders. Stop signals are
-    recorded throughout (auv_cosim.master.stops) and acted on between chunks and stages."""
+    recorded throughout (auv_cosim.stop_signals) and acted on between chunks and stages."""
     with StopRequests() as stops:
         _run_recorded(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, stops)
 
@@ -272,8 +275,33 @@ def _initialise(slaves, plan, data, t0):
             values = [row[column] * factor + offset for _, column, _, factor, offset in ready]
             slave.call("fmi2SetReal (inputs before exitInitializationMode)", slave.fmu.setReal,
                        [vr for _, _, vr, _, _ in ready], values, t=t0)
+        if plan.discrete is not None:
+            _set_discrete_before_exit(slave, i, plan.discrete, t0)
         slave.call("fmi2ExitInitializationMode", slave.fmu.exitInitializationMode, t=t0)
         first, names = plan.blocks[i]
         if names:
             values = slave.fmu.getReal([slave.variables[n].valueReference for n in names])
             row[first:first + len(names)] = values
+        if plan.discrete is not None:
+            _get_discrete_after_exit(slave, i, plan.discrete)
+
+
+def _set_discrete_before_exit(slave, i, discrete, t0):
+    """Slave i's Integer and Boolean inputs from the components already exited, from the latest slots."""
+    latest = discrete.values[discrete.count:]
+    for kind, setter in (("Integer", slave.fmu.setInteger), ("Boolean", slave.fmu.setBoolean)):
+        ready = [(slot, vr) for source, slot, vr in discrete.inputs[i][kind] if source < i]
+        if ready:
+            values = [latest[slot] if kind == "Integer" else bool(latest[slot]) for slot, _ in ready]
+            slave.call(f"fmi2Set{kind} (inputs before exitInitializationMode)", setter, [vr for _, vr in ready],
+                       values, t=t0)
+
+
+def _get_discrete_after_exit(slave, i, discrete):
+    """Slave i's connected Integer and Boolean outputs after exitInitializationMode, into the latest slots."""
+    for kind, getter in (("Integer", slave.fmu.getInteger), ("Boolean", slave.fmu.getBoolean)):
+        first, names = discrete.blocks[i][kind]
+        if names:
+            values = getter([slave.variables[n].valueReference for n in names])
+            for k, value in enumerate(values):
+                discrete.values[discrete.count + first + k] = int(value)
