@@ -6,11 +6,33 @@
  * functions are the ones its FMU2Slave instances loaded. Arithmetic is plain
  * IEEE double (compiled with -ffp-contract=off), the same operations as the
  * Python loop and the monolithic reference: t_n = t0 + (n - 1) h.
+ *
+ * Integer and Boolean connections (only components that have them pay for them):
+ * their values pass unchanged through int slots (fmi2Integer and fmi2Boolean are
+ * C ints), two rows of discrete_count slots like the result array's previous and
+ * current row: [values at the start of the step | latest values]. Before each
+ * step the latest row is copied over the first; a component's inputs are set
+ * after its Real inputs (fmi2SetInteger, then fmi2SetBoolean), its outputs read
+ * after its Real outputs (fmi2GetInteger, then fmi2GetBoolean) into the latest row.
  */
 #include <stddef.h>
+#include <string.h>
 
 typedef int (*values_call)(void *component, const unsigned int *vr, size_t n, double *values);
+typedef int (*ints_call)(void *component, const unsigned int *vr, size_t n, int *values);
 typedef int (*step_call)(void *component, double t, double h, int no_set_prior_state);
+
+typedef struct {
+    ints_call set;            /* fmi2SetInteger or fmi2SetBoolean */
+    ints_call get;            /* fmi2GetInteger or fmi2GetBoolean */
+    const unsigned int *in_vrs;
+    size_t in_count;
+    const long *in_index;     /* per input: slot relative to the start of the latest row */
+    int *stage;               /* in_count ints */
+    const unsigned int *out_vrs;
+    size_t out_count;
+    long out_index;           /* first slot of the component's outputs in the latest row */
+} discrete_ports;
 
 typedef struct {
     void *component;
@@ -26,17 +48,43 @@ typedef struct {
     const unsigned int *out_vrs;
     size_t out_count;
     long out_index;           /* first column of the component's outputs */
+    int discrete;             /* 1 when the component has Integer or Boolean connections */
+    discrete_ports integer;
+    discrete_ports boolean;
 } slave;
 
-/* Steps n_first..n_last into a buffer whose first row holds step row0 (row0 < n_first);
- * 0 when all calls succeeded, else the failing status with failure[0] = step n,
- * failure[1] = component index, failure[2] = call (0 set, 1 step, 2 get). */
-int run_steps(const slave *slaves, int count, double *data, long width, long row0, long n_first, long n_last,
-              double t0, double h, long *failure)
+/* Gather a component's Integer or Boolean inputs from the latest slots and set them; the FMI status. */
+static int set_ports(void *component, const discrete_ports *p, const int *latest)
 {
+    if (!p->in_count)
+        return 0;
+    for (size_t k = 0; k < p->in_count; k++)
+        p->stage[k] = latest[p->in_index[k]];
+    return p->set(component, p->in_vrs, p->in_count, p->stage);
+}
+
+/* Read a component's connected Integer or Boolean outputs into the latest slots; the FMI status. */
+static int get_ports(void *component, const discrete_ports *p, int *latest)
+{
+    if (!p->out_count)
+        return 0;
+    return p->get(component, p->out_vrs, p->out_count, latest + p->out_index);
+}
+
+/* Steps n_first..n_last into a buffer whose first row holds step row0 (row0 < n_first);
+ * discrete: 2 * discrete_count int slots (one unused slot and 0 without Integer or Boolean connections).
+ * 0 when all calls succeeded, else the failing status with failure[0] = step n,
+ * failure[1] = component index, failure[2] = call (0 set real, 1 step, 2 get real,
+ * 3 set integer, 4 set boolean, 5 get integer, 6 get boolean). */
+int run_steps(const slave *slaves, int count, double *data, long width, long row0, long n_first, long n_last,
+              double t0, double h, long *failure, int *discrete, long discrete_count)
+{
+    int *latest = discrete + discrete_count;
     for (long n = n_first; n <= n_last; n++) {
         double t = t0 + (double)(n - 1) * h;
         double *row = data + (n - row0) * width;
+        if (discrete_count)
+            memcpy(discrete, latest, (size_t)discrete_count * sizeof(int));
         for (int i = 0; i < count; i++) {
             const slave *s = &slaves[i];
             int status;
@@ -46,11 +94,23 @@ int run_steps(const slave *slaves, int count, double *data, long width, long row
                 status = s->set_real(s->component, s->in_vrs, s->in_count, s->stage);
                 if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 0; return status; }
             }
+            if (s->discrete) {
+                status = set_ports(s->component, &s->integer, latest);
+                if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 3; return status; }
+                status = set_ports(s->component, &s->boolean, latest);
+                if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 4; return status; }
+            }
             status = s->do_step(s->component, t, h, 1);
             if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 1; return status; }
             if (s->out_count) {
                 status = s->get_real(s->component, s->out_vrs, s->out_count, row + s->out_index);
                 if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 2; return status; }
+            }
+            if (s->discrete) {
+                status = get_ports(s->component, &s->integer, latest);
+                if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 5; return status; }
+                status = get_ports(s->component, &s->boolean, latest);
+                if (status > 1) { failure[0] = n; failure[1] = i; failure[2] = 6; return status; }
             }
         }
     }

@@ -4,12 +4,20 @@ Time grid: t_n = t0 + n h (computed, never accumulated); the step must divide th
 run from start to stop time. The plan precomputes, per component, the value
 references of its connected inputs, the buffer columns they read (this step's row
 or the previous one, by coupling) and the columns its outputs fill.
+
+Integer and Boolean connections (DiscreteWiring) pass the source's value unchanged,
+in the same coupling order as the Real ones: SSP 1.0 connects variables of one type
+only, with no conversion, and allows only ssc:IntegerMappingTransformation /
+ssc:BooleanMappingTransformation on them (not supported here), never an
+ssc:LinearTransformation. Their values are not recorded (the results stay Real).
 """
+import ctypes
 import math
 
 from auv_cosim.ssp.reader import SspError
 
 COUPLINGS = ("gauss-seidel", "jacobi")
+DISCRETE_TYPES = ("Integer", "Boolean")  # connected through fmi2Get/SetInteger and fmi2Get/SetBoolean
 MAX_STEPS = 10**9  # a longer grid is almost surely a unit mistake in the stop time or the step
 
 
@@ -89,18 +97,23 @@ def outputs_wanted(slaves, outputs):
 
 
 class Plan:
-    """Precomputed per-step work: value references, result columns and staging buffers."""
+    """Precomputed per-step work: value references, result columns and staging buffers.
+
+    inputs, blocks and width describe the Real connections (the result buffer); discrete the Integer and
+    Boolean ones (a DiscreteWiring), or None when the system has none.
+    """
 
     def __init__(self, structure, slaves, wanted, coupling):
         index = {s.name: i for i, s in enumerate(slaves)}
         connections = []
+        discrete = []
         for c in structure.connections:
             source, target = slaves[index[c.start_element]], slaves[index[c.end_element]]
-            source.variable(c.start_connector, ("output",), f"connection {c}: start")
-            variable = target.variable(c.end_connector, ("input",), f"connection {c}: end")
-            if variable.type != "Real" or source.variables[c.start_connector].type != "Real":
-                raise SspError(f"connection {c}: only Real variables can be connected")
-            connections.append((index[c.start_element], c.start_connector, index[c.end_element], variable, c))
+            kind = _connection_type(c, source.variable(c.start_connector, ("output",), f"connection {c}: start"),
+                                    target.variable(c.end_connector, ("input",), f"connection {c}: end"))
+            entry = (index[c.start_element], c.start_connector, index[c.end_element],
+                     target.variables[c.end_connector], c)
+            (connections if kind == "Real" else discrete).append(entry)
         # recorded columns: the wanted outputs plus every connected source, grouped per component
         needed = {(i, name) for i, name in wanted} | {(i, name) for i, name, _, _, _ in connections}
         self.columns = {}  # (slave index, name) -> column
@@ -119,7 +132,57 @@ class Plan:
                     for s, name, t, v, c in connections if t == i]
             self.inputs.append(sorted(mine, key=lambda entry: entry[2]))
         self.coupling = coupling
+        self.discrete = DiscreteWiring(slaves, discrete) if discrete else None
 
     def reads_current_row(self, source, target):
         """True when target, stepped after source in Gauss-Seidel, sees source's new outputs."""
         return self.coupling == "gauss-seidel" and source < target
+
+
+def _connection_type(connection, start, end):
+    """The type of a connection from variable start to variable end: Real, Integer or Boolean; SspError for
+    two types, another type, or a linear transformation of an Integer or Boolean."""
+    if start.type != end.type:
+        raise SspError(f"connection {connection}: the start is {start.type} and the end {end.type}; SSP connects "
+                       "variables of one type only (no conversion)")
+    if start.type != "Real" and start.type not in DISCRETE_TYPES:
+        raise SspError(f"connection {connection}: {start.type} variables cannot be connected (Real, Integer and "
+                       "Boolean can)")
+    if start.type in DISCRETE_TYPES and (connection.factor, connection.offset) != (1.0, 0.0):
+        raise SspError(f"connection {connection}: an ssc:LinearTransformation (factor {connection.factor!r}, offset "
+                       f"{connection.offset!r}) applies to Real connections only, this one is {start.type} (SSP "
+                       f"allows an ssc:{start.type}MappingTransformation there, which the master does not support)")
+    return start.type
+
+
+class DiscreteWiring:
+    """The Integer and Boolean connections of a plan, in int slots (fmi2Integer and fmi2Boolean are C ints).
+
+    Each connected source output has a slot; values holds two rows of slots, [values at the start of
+    the step | latest values], as the result buffer holds the previous and the current row: a target reads
+    a source's latest value when it is stepped after it in Gauss-Seidel (Plan.reads_current_row), else
+    the value at the start of the step. The master copies the latest row over the first before each step.
+    blocks: per slave, {type: (first slot, [output names])}; inputs: per slave, {type: [(source index,
+    slot, vr)] sorted by vr}.
+    """
+
+    def __init__(self, slaves, connections):
+        """connections: [(source index, source output, target index, target variable, connection)]."""
+        needed = {(s, name) for s, name, _, _, _ in connections}
+        self.slots = {}  # (slave index, output name) -> slot
+        self.blocks = []
+        for i, slave in enumerate(slaves):
+            block = {}
+            for kind in DISCRETE_TYPES:
+                names = [v.name for v in slave.md.modelVariables
+                         if v.causality == "output" and v.type == kind and (i, v.name) in needed]
+                block[kind] = (len(self.slots), names)
+                self.slots.update({(i, name): len(self.slots) + k for k, name in enumerate(names)})
+            self.blocks.append(block)
+        self.count = len(self.slots)  # slots per row
+        self.inputs = []
+        for i in range(len(slaves)):
+            self.inputs.append({kind: sorted([(s, self.slots[(s, name)], v.valueReference)
+                                              for s, name, t, v, _ in connections if t == i and v.type == kind],
+                                             key=lambda entry: entry[2]) for kind in DISCRETE_TYPES})
+        self.values = (ctypes.c_int * (2 * self.count))()

@@ -1,7 +1,8 @@
 """One component of a run: its FMU instance, its variables, its raw FMI entry points and the log of its messages.
 
 Each FMU runs through fmpy's FMU2Slave; the master calls fmi2SetReal, fmi2DoStep and
-fmi2GetReal through raw ctypes prototypes (see auv_cosim.master.stepping). After
+fmi2GetReal (and fmi2Set/GetInteger, fmi2Set/GetBoolean for Integer and Boolean
+connections) through raw ctypes prototypes (see auv_cosim.master.stepping). After
 fmi2Fatal no further call is made to any instance of that FMU, not even to free it.
 The FMUs' libraries stay loaded: unloading a pythonfmu library runs its
 use-after-free at unload (see auv_cosim/build/fmi2_status_shim.c).
@@ -160,6 +161,10 @@ class Slave:
         self.set_real = _raw(self.fmu, "fmi2SetReal", _c_status_call)
         self.get_real = _raw(self.fmu, "fmi2GetReal", _c_status_call)
         self.do_step = _raw(self.fmu, "fmi2DoStep", _c_do_step)
+        self.set_integer = _raw(self.fmu, "fmi2SetInteger", _c_status_call)  # Integer and Boolean connections
+        self.get_integer = _raw(self.fmu, "fmi2GetInteger", _c_status_call)
+        self.set_boolean = _raw(self.fmu, "fmi2SetBoolean", _c_status_call)
+        self.get_boolean = _raw(self.fmu, "fmi2GetBoolean", _c_status_call)
 
     def parameter_variable(self, parameter):
         """The FMU variable a parameter binding sets: it must be a parameter of a matching type."""

@@ -9,6 +9,11 @@ compiled once per content hash into ~/.cache/auv-cosim and called through
 ctypes.PyDLL, so the GIL stays held while the Python FMUs re-enter the
 interpreter); without a C compiler the same loop runs in Python on ctypes
 prototypes of the FMU's functions, with the same numbers.
+
+Integer and Boolean connections (auv_cosim.master.plan.DiscreteWiring) add, for the
+components that have them only, one fmi2SetInteger and one fmi2SetBoolean after the
+fmi2SetReal and one fmi2GetInteger and one fmi2GetBoolean after the fmi2GetReal, and
+per step one copy of the latest int slots over those of the step's start.
 """
 import ctypes
 import hashlib
@@ -17,9 +22,12 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections import namedtuple
 from pathlib import Path
 
 CHUNK = 2000  # steps per buffer fill: recorders and the progress bar are fed once a chunk
+CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2GetInteger",
+         "fmi2GetBoolean")  # the failing call's number in a stepper's failure (master_loop.c)
 
 
 def load_loop(path):
@@ -27,7 +35,8 @@ def load_loop(path):
     library = ctypes.PyDLL(str(path))  # keeps the GIL: the Python FMUs re-enter it cheaply
     run_steps = library.run_steps
     run_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
-                          ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p]
+                          ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_void_p,
+                          ctypes.c_void_p, ctypes.c_long]
     run_steps.restype = ctypes.c_int
     return run_steps
 
@@ -76,6 +85,14 @@ def _loop_library():
 _LOOP = False  # not looked for yet
 
 
+class _CPorts(ctypes.Structure):
+    """struct discrete_ports of auv_cosim/master/master_loop.c: a component's Integer or Boolean connections."""
+
+    _fields_ = [("set", ctypes.c_void_p), ("get", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p),
+                ("in_count", ctypes.c_size_t), ("in_index", ctypes.c_void_p), ("stage", ctypes.c_void_p),
+                ("out_vrs", ctypes.c_void_p), ("out_count", ctypes.c_size_t), ("out_index", ctypes.c_long)]
+
+
 class _CSlave(ctypes.Structure):
     """struct slave of auv_cosim/master/master_loop.c."""
 
@@ -83,13 +100,48 @@ class _CSlave(ctypes.Structure):
                 ("do_step", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p), ("in_count", ctypes.c_size_t),
                 ("in_index", ctypes.c_void_p), ("in_factor", ctypes.c_void_p), ("in_offset", ctypes.c_void_p),
                 ("stage", ctypes.c_void_p), ("out_vrs", ctypes.c_void_p), ("out_count", ctypes.c_size_t),
-                ("out_index", ctypes.c_long)]
+                ("out_index", ctypes.c_long), ("discrete", ctypes.c_int), ("integer", _CPorts),
+                ("boolean", _CPorts)]
 
 
-def c_stepper(slaves, plan, base, width, t0, h, run_steps):
+Port = namedtuple("Port", "set get in_vrs in_slots stage out_vrs out_count out_first")  # one type's connections
+
+
+def _discrete_ports(slave, i, plan, discrete):
+    """The Integer, then the Boolean Port of slave i: setter and getter, input vrs, input slots relative to
+    the latest row (negative: the step's start), staging array, output vrs, their count and first slot."""
+    ports = []
+    for kind, setter, getter in (("Integer", slave.set_integer, slave.get_integer),
+                                 ("Boolean", slave.set_boolean, slave.get_boolean)):
+        entries = discrete.inputs[i][kind]
+        first, names = discrete.blocks[i][kind]
+        ports.append(Port(setter, getter, (ctypes.c_uint * max(len(entries), 1))(*[vr for _, _, vr in entries]),
+                          tuple(slot - (0 if plan.reads_current_row(s, i) else discrete.count)
+                                for s, slot, _ in entries),
+                          (ctypes.c_int * max(len(entries), 1))(),
+                          (ctypes.c_uint * max(len(names), 1))(*[slave.variables[n].valueReference for n in names]),
+                          len(names), first))
+    return ports
+
+
+def _has_discrete(discrete, i):
+    """True when slave i has Integer or Boolean connections (inputs or connected outputs)."""
+    return discrete is not None and (any(discrete.inputs[i].values()) or
+                                     any(names for _, names in discrete.blocks[i].values()))
+
+
+def _slots(discrete):
+    """The int slots of a DiscreteWiring, or one unused slot without one; their count per row."""
+    if discrete is None:
+        return (ctypes.c_int * 1)(), 0
+    return discrete.values, discrete.count
+
+
+def c_stepper(slaves, plan, base, width, t0, h, run_steps, discrete=None):
     """advance(row0, n_first, n_last) running the steps in master_loop.c; None or the failure.
 
     base: address of a C array of doubles, width columns per row, whose first row holds step row0.
+    discrete: the plan's DiscreteWiring of Integer and Boolean connections, or None.
     """
     table = (_CSlave * len(slaves))()
     keep = []
@@ -112,20 +164,33 @@ def c_stepper(slaves, plan, base, width, t0, h, run_steps):
         entry.in_vrs, entry.in_index, entry.in_factor, entry.in_offset, entry.stage = map(ctypes.addressof, arrays)
         entry.in_count = count
         entry.out_vrs, entry.out_count, entry.out_index = ctypes.addressof(outputs), len(names), first
+        if _has_discrete(discrete, i):
+            entry.discrete = 1
+            for ports, port in zip((entry.integer, entry.boolean), _discrete_ports(slave, i, plan, discrete)):
+                in_index = (ctypes.c_long * max(len(port.in_slots), 1))(*port.in_slots)
+                keep += [port.in_vrs, in_index, port.stage, port.out_vrs]
+                ports.set, ports.get = (ctypes.cast(f, ctypes.c_void_p).value for f in (port.set, port.get))
+                ports.in_vrs, ports.in_count = ctypes.addressof(port.in_vrs), len(port.in_slots)
+                ports.in_index, ports.stage = ctypes.addressof(in_index), ctypes.addressof(port.stage)
+                ports.out_vrs, ports.out_count, ports.out_index = ctypes.addressof(port.out_vrs), port.out_count, \
+                    port.out_first
+    slots, slot_count = _slots(discrete)
     failure = (ctypes.c_long * 3)()
 
     def advance(row0, n_first, n_last):
-        status = run_steps(table, len(slaves), base, width, row0, n_first, n_last, t0, h, failure)
+        status = run_steps(table, len(slaves), base, width, row0, n_first, n_last, t0, h, failure, slots,
+                           slot_count)
         return (failure[0], failure[1], failure[2], status) if status else None
 
-    advance.keep = (table, keep)
+    advance.keep = (table, keep, slots)
     return advance
 
 
-def python_stepper(slaves, plan, base, width, rows, t0, h):
+def python_stepper(slaves, plan, base, width, rows, t0, h, discrete=None):
     """advance(row0, n_first, n_last) in Python, the same operations as c_stepper (no C compiler needed)."""
     flat = (ctypes.c_double * (rows * width)).from_address(base)
-    keep = []
+    slots, slot_count = _slots(discrete)
+    keep = [slots]
     work = []
     for i, slave in enumerate(slaves):
         entries = plan.inputs[i]
@@ -136,9 +201,17 @@ def python_stepper(slaves, plan, base, width, rows, t0, h):
         first, names = plan.blocks[i]
         out_vrs = (ctypes.c_uint * max(len(names), 1))(*[slave.variables[n].valueReference for n in names])
         keep += [stage, in_vrs, out_vrs]
+        ports = None
+        if _has_discrete(discrete, i):  # per type: setter, getter, addresses, slots, counts
+            owned = _discrete_ports(slave, i, plan, discrete)
+            ports = [(port.set, port.get, ctypes.addressof(port.in_vrs), port.in_slots, port.stage,
+                      ctypes.addressof(port.stage), ctypes.addressof(port.out_vrs), port.out_count,
+                      ctypes.addressof(slots) + ctypes.sizeof(ctypes.c_int) * (slot_count + port.out_first))
+                     for port in owned]
+            keep.append(owned)
         work.append((i, slave.handle, slave.set_real, slave.do_step, slave.get_real, ctypes.addressof(in_vrs),
                      len(entries), stage, ctypes.addressof(stage), gather, ctypes.addressof(out_vrs), len(names),
-                     first * 8))
+                     first * 8, ports))
     stride = width * 8
 
     def advance(row0, n_first, n_last):
@@ -146,14 +219,25 @@ def python_stepper(slaves, plan, base, width, rows, t0, h):
             t = t0 + (n - 1) * h
             row = base + (n - row0) * stride
             flat_row = (n - row0) * width
+            if slot_count:
+                slots[:slot_count] = slots[slot_count:]
             for i, c, set_real, do_step, get_real, in_vrs, in_count, stage, stage_address, gather, out_vrs, \
-                    out_count, out_offset in work:
+                    out_count, out_offset, ports in work:
                 if in_count:
                     for k, index, factor, offset in gather:
                         stage[k] = flat[flat_row + index] * factor + offset
                     status = set_real(c, in_vrs, in_count, stage_address)
                     if status > 1:
                         return n, i, 0, status
+                if ports is not None:
+                    for call, (setter, _, port_vrs, port_slots, port_stage, port_stage_address, _, _, _) in \
+                            zip((3, 4), ports):
+                        if port_slots:
+                            for k, slot in enumerate(port_slots):
+                                port_stage[k] = slots[slot_count + slot]
+                            status = setter(c, port_vrs, len(port_slots), port_stage_address)
+                            if status > 1:
+                                return n, i, call, status
                 status = do_step(c, t, h, 1)
                 if status > 1:
                     return n, i, 1, status
@@ -161,6 +245,12 @@ def python_stepper(slaves, plan, base, width, rows, t0, h):
                     status = get_real(c, out_vrs, out_count, row + out_offset)
                     if status > 1:
                         return n, i, 2, status
+                if ports is not None:
+                    for call, (_, getter, _, _, _, _, port_out, port_count, latest) in zip((5, 6), ports):
+                        if port_count:
+                            status = getter(c, port_out, port_count, latest)
+                            if status > 1:
+                                return n, i, call, status
         return None
 
     advance.keep = keep
@@ -177,9 +267,9 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
     run_steps = _loop_library()
     rows, width = buffer.shape
     if run_steps is not None:
-        advance = c_stepper(slaves, plan, buffer.ctypes.data, width, t0, h, run_steps)
+        advance = c_stepper(slaves, plan, buffer.ctypes.data, width, t0, h, run_steps, plan.discrete)
     else:
-        advance = python_stepper(slaves, plan, buffer.ctypes.data, width, rows, t0, h)
+        advance = python_stepper(slaves, plan, buffer.ctypes.data, width, rows, t0, h, plan.discrete)
     bar = None
     if progress and steps:
         from tqdm import tqdm
@@ -196,7 +286,7 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
             if failure is not None:
                 n, i, call, status = failure
                 t = t0 + (n - 1) * h
-                slaves[i].fail(("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call], t + h if call == 2 else t, status)
+                slaves[i].fail(CALLS[call], t + h if call in (2, 5, 6) else t, status)
             buffer[0] = buffer[n_last - n_first + 1]
             if bar is not None:
                 bar.update(n_last - n_first + 1)
