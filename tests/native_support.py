@@ -12,7 +12,12 @@ from auv_cosim.build.native import build_native
 from auv_cosim.master.slaves import Log
 
 FMI_ERROR = 3
-LOG = Log()  # fmpy's logger proxy is one per process: every instance logs here, told apart by instance name
+# fmpy's logger proxy (fmpy.logging.addLoggerProxy, which formats the variadic message in C) forwards to one
+# Python logger per process, the one set up last: every Log made here records into MESSAGES, instances told
+# apart by name, and is kept alive, so that whichever is current (a master's run may set up its own in
+# between) its callback exists
+MESSAGES = []
+_LOGS = []
 
 
 @functools.lru_cache(maxsize=None)
@@ -34,10 +39,13 @@ class Driven:
     def __init__(self, path, name="fmu"):
         self.unzipped, self.md = _extracted(Path(path))
         self.name = name
-        self.first_message = len(LOG.messages)
+        self.first_message = len(MESSAGES)
+        log = Log()
+        log.messages = MESSAGES
+        _LOGS.append(log)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipped,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(False, LOG.callbacks, False)
+        self.fmu.instantiate(False, log.callbacks, False)
         self.variables = {v.name: v for v in self.md.modelVariables}
 
     def vr(self, name):
@@ -56,7 +64,7 @@ class Driven:
 
     def errors(self):
         """The error messages this instance logged."""
-        return [text for instance, status, text in LOG.messages[self.first_message:]
+        return [text for instance, status, text in MESSAGES[self.first_message:]
                 if status >= FMI_ERROR and instance == self.name]
 
     def set(self, name, value):

@@ -90,7 +90,7 @@ def test_the_model_description_is_the_pythonfmu_ones_but_for_guid_tool_and_sourc
     assert ET.tostring(native_root) == ET.tostring(python)
 
 
-@pytest.mark.parametrize("fmu, case", [(fmu, i) for fmu in NATIVE for i in range(len(CASES[fmu]))])
+@pytest.mark.parametrize("fmu, case", [(fmu, i) for fmu in NATIVE if fmu in CASES for i in range(len(CASES[fmu]))])
 def test_both_variants_give_the_same_outputs_bit_for_bit(fmu_dir, native, fmu, case):
     parameters = CASES[fmu][case]
     count = len(Driven(native / f"{fmu}.fmu").names("input"))
@@ -98,6 +98,25 @@ def test_both_variants_give_the_same_outputs_bit_for_bit(fmu_dir, native, fmu, c
     python = run(fmu_dir / f"{fmu}.fmu", parameters, inputs, H, start=-0.05)
     native_rows = run(native / f"{fmu}.fmu", parameters, inputs, H, start=-0.05)
     assert len(python) == len(native_rows) == 1501
+    assert _bits(native_rows) == _bits(python)
+
+
+NPSAUV_CASES = [{}, {"variant": "mss2019"}, {"fin_saturation": True, "fin_limit": 0.1},
+                {"fin_actuator": True, "fin_time_constant": 0.3}, {"uncertainty": 0.2, "uncertainty_seed": 5},
+                {"internal_step": 0.004, "w_0": 0.1, "phi_0": 0.05, "theta_0": -0.1, "psi_0": 1.0},
+                {"variant": "mss2019", "v_0": 0.2, "r_0": 0.05}]
+
+
+@pytest.mark.parametrize("case", range(len(NPSAUV_CASES)))
+def test_the_6dof_vehicle_gives_the_same_outputs_bit_for_bit(fmu_dir, native, case):
+    """Fins within +-0.4 rad, the propeller around its trim 152.4 rad/s, a current of up to 0.8 m/s from any
+    direction and a vertical flow, recorded; 8 s in steps of 0.01 s (one RK4 substep, or three)."""
+    rng = random.Random(case)
+    inputs = [[rng.uniform(-0.4, 0.4) for _ in range(5)] + [rng.uniform(140.0, 160.0), rng.uniform(0.0, 0.8),
+                                                            rng.uniform(-math.pi, math.pi), rng.uniform(-0.05, 0.05)]
+              for _ in range(800)]
+    python = run(fmu_dir / "NpsAuv.fmu", NPSAUV_CASES[case], inputs, H)
+    native_rows = run(native / "NpsAuv.fmu", NPSAUV_CASES[case], inputs, H)
     assert _bits(native_rows) == _bits(python)
 
 
@@ -145,7 +164,7 @@ def _native_systems(native):
 
 def test_every_system_whose_fmus_all_are_native_has_a_native_variant(native):
     assert _native_systems(native) == sorted(NATIVE_SYSTEMS)
-    assert len(NATIVE_SYSTEMS) == 31  # the 6 benchmark systems, the 13 AUV systems and the 12 with designed fins
+    assert len(NATIVE_SYSTEMS) == 46  # 6 benchmark, 13 AUV, 12 AUV with designed fins, 15 on the 6-DOF NpsAuv
 
 
 @pytest.mark.parametrize("system", NATIVE_SYSTEMS)

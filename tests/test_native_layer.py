@@ -119,6 +119,9 @@ BAD_PARAMETERS = [  # FMU, the parameters set: each refused by a check, by the c
     ("Reference", {"heading_mode": "steps_limited", "heading_period": 3.0}),  # shorter than a transition
     ("Reference", {"depth_mode": "steps_limited", "depth_jerk_time": 1e-320}),  # the jerk limit overflows
     ("LqiController", {"B1": 0.0, "B2": 0.0, "B3": 0.0}),
+    ("NpsAuv", {"variant": "mss2019", "rho": 1025.0}),  # the file's rounded inverse fits its own M only
+    ("NpsAuv", {"Xudot": 100.0}),  # M no longer positive definite
+    ("NpsAuv", {"internal_step": 0.0}),
 ]
 
 
@@ -244,6 +247,7 @@ def _stepped(driven, inputs, first=0):
     ("AuvPlant", {"fin_actuator": True, "uncertainty": 0.2, "uncertainty_seed": 3}),
     ("Reference", {"heading_mode": "steps_limited", "heading_start_time": 0.1, "depth_start_time": 0.2}),
     ("LqiController", {"u_saturation": True, "u_limit": 0.3}),
+    ("NpsAuv", {"fin_actuator": True, "uncertainty": 0.1, "uncertainty_seed": 2}),
 ])
 def test_fmu_state_restores_everything_bit_for_bit(native, fmu, parameters):
     driven = Driven(native / f"{fmu}.fmu")
@@ -305,7 +309,7 @@ def test_states_of_another_fmu_or_other_parameters_are_refused(native):
 
 
 @pytest.mark.parametrize("fmu", ["ThirdOrderPlant", "OceanCurrent", "SignDoSmc", "UdeSmc", "StaSmc", "AuvPlant",
-                                 "Reference", "LqiController"])
+                                 "Reference", "LqiController", "NpsAuv"])
 def test_runs_are_deterministic(native, fmu):
     path = native / f"{fmu}.fmu"
     parameters = {"profile_y": "gauss_markov", "gm_sample_time": 0.002} if fmu == "OceanCurrent" else {}

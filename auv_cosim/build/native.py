@@ -39,6 +39,8 @@ MODEL_FILES = {  # FMU -> its model's source files, under native/
     "AuvPlant": ("models/auv_plant.c", "models/auv_planes.c", "models/auv_planes.h", "models/fin_actuator.c",
                  "models/fin_actuator.h", "models/linear3.c", "models/linear3.h", "models/python_random.c",
                  "models/python_random.h"),
+    "NpsAuv": ("models/npsauv.c", "models/fin_actuator.c", "models/fin_actuator.h", "models/python_random.c",
+               "models/python_random.h"),
     "ThirdOrderPlant": ("models/third_order_plant.c", "models/linear3.c", "models/linear3.h"),
     "Reference": ("models/reference.c", "models/auv_planes.c", "models/auv_planes.h", "models/python_random.c",
                   "models/python_random.h"),
