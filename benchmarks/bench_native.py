@@ -1,14 +1,15 @@
 """Cost per macro step of the systems that run natively: native FMUs against pythonfmu FMUs, in our master, side
 by side in one run, and the native floor.
 
-    python benchmarks/bench_native.py [--fmus DIR] [--native DIR] [--systems NAME ...] [--seconds S]
-                                      [--native-seconds S] [--repeats R]
+    python benchmarks/bench_native.py [--fmus DIR] [--native DIR] [--systems NAME ...] [--steps N]
+                                      [--native-steps N] [--repeats R]
 
 Both variants of a system are the same archive (auv_cosim.build.native.build_native: the same SSD, the FMU
-files replaced), run by auv_cosim.master.simulate in fresh child processes; the cost per step is
-(wall(T) - wall(T/5)) / (steps(T) - steps(T/5)), each wall the fastest of --repeats runs
-(bench_master.measure); the native runs are longer (--native-seconds), so that their difference is well above
-the noise of starting a process. The floor is the sum over the system's native FMUs of what one
+files replaced), run by auv_cosim.master.simulate, one child process per system and variant, which runs it
+once to warm up and then --repeats times over T/5 and over T, alternately; the cost per step is
+(wall(T) - wall(T/5)) / (steps(T) - steps(T/5)) with each wall the fastest of its runs, which removes
+loading, extraction and initialisation. T = --steps macro steps (--native-steps for the native variant,
+longer, so that the difference stays well above the noise of a shared machine). The floor is the sum over the system's native FMUs of what one
 setReal(inputs) + doStep + getReal(outputs) costs in a tight C loop (a small C program compiled here,
 loading the FMU's binary alone, with the system's parameters), and of doStep alone in that loop.
 
@@ -16,6 +17,8 @@ Targets: pythonfmu / native >= 20; ours(native) / floor <= 1.5.
 """
 import argparse
 import io
+import json
+import time
 import shutil
 import subprocess
 import sys
@@ -27,7 +30,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT))
 
-import bench_master  # noqa: E402  (its child processes and its measure())
+
+DEFAULT_SYSTEMS = ("benchmark-fast-sta", "benchmark-slow-ude", "auv-slow-sta", "auv-fast2-lqi", "auv-fast2-sta-fins",
+                   "npsauv-beam-sta")
 
 LOOP_SOURCE = r"""
 /* The floor of one native FMU: N x (setReal(inputs) + doStep + getReal(outputs)) and N x doStep, timed. */
@@ -93,6 +98,31 @@ int main(int argc, char **argv)
 """
 
 
+def child(path, steps, step, repeats):
+    """In this process: print the JSON {"cost": us per macro step} of simulate() on the archive at path."""
+    from auv_cosim.master import simulate
+
+    simulate(path, stop_time=steps / 5 * step, step=step)  # warm-up: libraries loaded, caches filled
+    walls = {5: [], 1: []}
+    for _ in range(repeats):
+        for fraction in (5, 1):
+            began = time.perf_counter()
+            simulate(path, stop_time=round(steps / fraction) * step, step=step)
+            walls[fraction].append(time.perf_counter() - began)
+    cost = (min(walls[1]) - min(walls[5])) / (steps - round(steps / 5))
+    print(json.dumps({"cost": cost * 1e6}))
+
+
+def measure(path, steps, step, repeats):
+    """us per macro step of our master on the archive at path (a child process), or raise with its error."""
+    command = [sys.executable, __file__, "--child", str(path), str(steps), repr(step), str(repeats)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=3600)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"{Path(path).name}: exit {done.returncode}: {' | '.join(done.stderr.splitlines()[-3:])}")
+    return json.loads(lines[-1])["cost"]
+
+
 def compile_loop(folder):
     """The floor program, compiled with the native FMUs' own FMI headers."""
     import fmpy
@@ -142,14 +172,15 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--fmus", type=Path, default=ROOT / "fmus", help="folder of the pythonfmu .ssp archives")
     parser.add_argument("--native", type=Path, help="folder of the native .ssp archives (default: FMUS/native)")
-    parser.add_argument("--systems", nargs="+", help="default: every system with a native variant")
-    parser.add_argument("--seconds", type=float, default=4.0, help="simulated seconds per pythonfmu run (default 4)")
-    parser.add_argument("--native-seconds", type=float, default=40.0,
-                        help="simulated seconds per native run (default 40)")
+    parser.add_argument("--systems", nargs="+", default=list(DEFAULT_SYSTEMS),
+                        help=f"default: {' '.join(DEFAULT_SYSTEMS)}")
+    parser.add_argument("--steps", type=int, default=40000, help="macro steps of a pythonfmu run (default 40000)")
+    parser.add_argument("--native-steps", type=int, default=200000,
+                        help="macro steps of a native run (default 200000)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per horizon; the fastest counts (default 3)")
     args = parser.parse_args(argv)
     native_dir = args.native or args.fmus / "native"
-    systems = args.systems or sorted(path.stem for path in native_dir.glob("*.ssp"))
+    systems = args.systems
     from auv_cosim.ssp.reader import read_ssp
 
     with tempfile.TemporaryDirectory() as folder:
@@ -159,13 +190,13 @@ def main(argv=None):
         for name in systems:
             native_path, python_path = native_dir / f"{name}.ssp", args.fmus / f"{name}.ssp"
             step = read_ssp(native_path).step_size
-            python_cost, python_error = bench_master.measure("ours", python_path, args.seconds, step, args.repeats)
-            native_cost, native_error = bench_master.measure("ours", native_path, args.native_seconds, step,
-                                                             args.repeats)
-            if python_error or native_error:
-                print(f"{name:24s} failed: {python_error or native_error}")
+            try:
+                python_cost = measure(python_path, args.steps, step, args.repeats)
+                native_cost = measure(native_path, args.native_steps, step, args.repeats)
+            except RuntimeError as error:
+                print(f"{name:24s} failed: {error}")
                 continue
-            per = floor(program, native_path, round(args.native_seconds / step), step, Path(folder) / name)
+            per = floor(program, native_path, args.native_steps, step, Path(folder) / name)
             floor_full = sum(full for full, _ in per.values())
             floor_do = sum(do for _, do in per.values())
             print(f"{name:24s} {python_cost:10.2f} {native_cost:8.3f} {python_cost / native_cost:7.1f} "
@@ -174,4 +205,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        child(Path(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5]))
+    else:
+        main()

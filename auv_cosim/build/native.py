@@ -9,7 +9,8 @@ variable) and ``fmu_variables.c`` (the table of every variable: type, causality,
 the check of its values), and ``fmi2_calling_sequence.h``, the FMI 2.0 state table of
 auv_cosim.fmi.calling_sequence that the pythonfmu FMUs' status shim is compiled with too. The FMU ships them in ``sources/`` with ``sources/buildDescription.xml`` (the
 source-FMU description that fmpy.build.build_platform_binary reads) and the binary
-``binaries/linux64/<id>.so``, compiled with ``gcc -std=c99 -O2 -ffp-contract=off``.
+``binaries/linux64/<id>.so``, compiled with ``gcc -std=c99 -O2 -ffp-contract=off``, and, where mingw-w64 is
+installed, ``binaries/win64/<id>.dll`` cross-compiled with the same flags.
 
 build_native(destination, python_fmus) writes ``<destination>/<FMU>.fmu`` for every FMU that has a
 native model, and ``<destination>/<system>.ssp`` for every system of python_fmus whose FMUs all have one:
@@ -52,6 +53,9 @@ MODEL_FILES = {  # FMU -> its model's source files, under native/
 }
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden")
 LINK_FLAGS = ("-Wl,--no-undefined", "-lm")
+WIN64_COMPILER = "x86_64-w64-mingw32-gcc"  # mingw-w64 (Debian: gcc-mingw-w64-x86-64)
+WIN64_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-shared", "-static-libgcc")
+WIN64_LINK_FLAGS = ("-lm",)
 GENERATION_TOOL = "auv-cosim native (C99)"
 GUID_NAMESPACE = uuid.UUID("3f1c2a52-7b0e-5d7e-9a43-6f1d2b8c9e10")  # the native FMUs' GUIDs: uuid5 of their files
 C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -251,18 +255,33 @@ def write_sources(fmu, folder, model_description):
     return guid, c_files
 
 
-def build_native_fmu(fmu, destination, python_fmu):
-    """Build destination/<fmu>.fmu from the model description of the pythonfmu FMU at python_fmu."""
+def win64_compiler():
+    """The mingw-w64 cross compiler, or None if it is not installed."""
+    return shutil.which(WIN64_COMPILER)
+
+
+def build_native_fmu(fmu, destination, python_fmu, win64=None):
+    """Build destination/<fmu>.fmu from the model description of the pythonfmu FMU at python_fmu; with win64
+    (default: when mingw-w64 is installed) also its binaries/win64/<fmu>.dll."""
+    if win64 is None:
+        win64 = win64_compiler() is not None
     with zipfile.ZipFile(python_fmu) as archive:
         model_description = archive.read("modelDescription.xml")
     with tempfile.TemporaryDirectory(prefix="auvcosim_native_") as temp:
         sources = Path(temp) / "sources"
         guid, c_files = write_sources(fmu, sources, model_description)
         binary = compile_binary(sources, Path(temp) / f"{fmu}.so")
+        if win64:
+            if win64_compiler() is None:
+                raise BuildError(f"native FMU {fmu}: no {WIN64_COMPILER} for the win64 binary (apt-get install "
+                                 "gcc-mingw-w64-x86-64)")
+            dll = compile_binary(sources, Path(temp) / f"{fmu}.dll", win64_compiler(), WIN64_FLAGS, WIN64_LINK_FLAGS)
         path = Path(destination) / f"{fmu}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
             archive.writestr("modelDescription.xml", native_model_description(model_description, guid, c_files))
             archive.write(binary, f"binaries/linux64/{fmu}.so")
+            if win64:
+                archive.write(dll, f"binaries/win64/{fmu}.dll")
             for file in sorted(sources.iterdir()):
                 archive.write(file, f"sources/{file.name}")
     return path
@@ -288,17 +307,18 @@ def write_native_archive(ssp, native_folder, destination):
     return target
 
 
-def build_native(destination="fmus/native", python_fmus="fmus"):
+def build_native(destination="fmus/native", python_fmus="fmus", win64=None):
     """Every native FMU into destination, and a native variant of every system of python_fmus whose FMUs all
-    exist natively; the pythonfmu FMUs that are missing from python_fmus are built there first. Returns the
-    paths written (FMUs, then archives)."""
+    exist natively; the pythonfmu FMUs that are missing from python_fmus are built there first. win64: also
+    the Windows binaries (default: when mingw-w64 is installed). Returns the paths written (FMUs, then
+    archives)."""
     destination, python_fmus = Path(destination), Path(python_fmus)
     destination.mkdir(parents=True, exist_ok=True)
     names = native_fmus()
     missing = [name for name in names if not (python_fmus / f"{name}.fmu").is_file()]
     if missing:
         build_all(python_fmus, missing)
-    written = [build_native_fmu(name, destination, python_fmus / f"{name}.fmu") for name in names]
+    written = [build_native_fmu(name, destination, python_fmus / f"{name}.fmu", win64) for name in names]
     for ssp in sorted(python_fmus.glob("*.ssp")):
         if _fmus_of_archive(ssp) <= set(names):
             written.append(write_native_archive(ssp, destination, destination))
