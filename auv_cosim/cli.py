@@ -46,11 +46,14 @@ def _count(text):
 
 def _build(args):
     from auv_cosim.build.fmus import build_all
+    from auv_cosim.build.system_fmus import build_system_fmus
     from auv_cosim.ssp.writer import write_archives
 
     for path in build_all(args.out):
         print(path)
     for path in write_archives(args.out):
+        print(path)
+    for path in build_system_fmus(args.out):  # each system also as one FMU, beside its .ssp
         print(path)
 
 
@@ -199,7 +202,7 @@ def _design_parser(commands):
 def parser():
     main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
     commands = main.add_subparsers(dest="command", required=True)
-    build = commands.add_parser("build", help="build every FMU and .ssp archive")
+    build = commands.add_parser("build", help="build every FMU, every .ssp archive and each system as one FMU")
     build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     build.set_defaults(handler=_build)
     listing = commands.add_parser("list", help="list the systems with a one-line description")

@@ -97,7 +97,8 @@ def test_jacobi_coupling_is_a_parameter(fmu_dir, system_fmus):
 
 
 def test_a_bound_parameter_changes_the_run_as_the_master_does(fmu_dir, system_fmus):
-    stop = 2000 * 1e-3
+    """Over 2500 steps of one doStep each, past the end of the system FMU's buffer of 2000 rows."""
+    stop = 2500 * 1e-3
     with Session(fmu_dir / "auv-fast2-sta.ssp") as session:
         ours = session.run([("plant", "uncertainty", 0.1)], stop_time=stop)
         default = session.run([], stop_time=stop)

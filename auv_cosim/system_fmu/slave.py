@@ -109,20 +109,20 @@ class SystemSlave(Fmi2Slave):
 
     # -- get and set ------------------------------------------------------------------
     def get_real(self, vrs):
-        row, count = (self.system.row if self.system is not None else None), self._outputs
-        if row is not None and max(vrs, default=-1) < count:
-            return [row[vr] for vr in vrs]  # the fast path: outputs only
-        return [self._get(vr, "Real", row) for vr in vrs]
+        system = self.system
+        if system is not None and max(vrs, default=-1) < self._outputs:  # the fast path: outputs only
+            buffer, current = system.buffer, system.current
+            return [buffer[current + vr] for vr in vrs]
+        return [self._get(vr, "Real") for vr in vrs]
 
-    def _get(self, vr, kind, row):
+    def _get(self, vr, kind):
         if kind == "Real" and 0 <= vr < self._outputs:
-            if row is None and self.initializing and self.failure is None:
+            if self.system is None and self.initializing and self.failure is None:
                 self._start()  # outputs read in initialisation mode follow the parameters set so far
-                row = self.system.row if self.system is not None else None
-            if row is None:
+            if self.system is None:
                 self._error(f"getReal: output {self.config['outputs'][vr][0]} has no value before initialisation")
                 return 0.0
-            return row[vr]
+            return self.system.buffer[self.system.current + vr]
         entry = self._parameters.get(vr)
         if entry is None or entry[1] != kind:
             self._error(f"get{kind}: value reference {vr} is not a {kind} variable")
@@ -130,13 +130,13 @@ class SystemSlave(Fmi2Slave):
         return self.values[entry[0]]
 
     def get_integer(self, vrs):
-        return [self._get(vr, "Integer", None) for vr in vrs]
+        return [self._get(vr, "Integer") for vr in vrs]
 
     def get_boolean(self, vrs):
-        return [self._get(vr, "Boolean", None) for vr in vrs]
+        return [self._get(vr, "Boolean") for vr in vrs]
 
     def get_string(self, vrs):
-        return [self._get(vr, "String", None) for vr in vrs]
+        return [self._get(vr, "String") for vr in vrs]
 
     def _set(self, kind, vrs, values):
         for vr, value in zip(vrs, values):

@@ -66,8 +66,8 @@ class System:
         self.components = config["components"]
         self.start_time, self.step_size = config["start_time"], config["step_size"]
         self.width = max(config["width"], 1)
-        self.buffer = (ctypes.c_double * ((CHUNK + 1) * self.width))()  # row 0: the outputs at the current time
-        self.row = (ctypes.c_double * self.width).from_buffer(self.buffer)
+        self.buffer = (ctypes.c_double * ((CHUNK + 1) * self.width))()  # CHUNK + 1 rows of outputs
+        self.current = 0  # the outputs at the current time are buffer[current:current + width]
         self.steps_done = 0  # the current time is start_time + steps_done * step_size
         self.run_steps, format_logger = support_library(self.resources)
         self.messages = Messages(format_logger)
@@ -134,7 +134,7 @@ class System:
     def _initialise(self, t0):
         """Exit initialisation in Element order, feeding each component the outputs of those already exited
         (auv_cosim.master.run's order and arithmetic)."""
-        row = self.row
+        self.current, row = 0, self.buffer
         for index, (instance, component) in enumerate(zip(self.instances, self.components)):
             ready = [entry for entry in component["inputs"] if entry[0] < index]
             try:
@@ -160,16 +160,29 @@ class System:
             self.advance = python_stepper(self.instances, wiring, base, self.width, CHUNK + 1, self.start_time,
                                           self.step_size)
 
+    def outputs(self):
+        """The outputs at the current time, one per result column."""
+        return self.buffer[self.current:self.current + self.width]
+
     def step(self, count):
         """Run count steps of the system; InnerFailure names the first call that failed (the outputs then
-        hold those after the last complete step)."""
-        n, end, width = self.steps_done, self.steps_done + count, self.width
-        while n < end:
-            last = min(end, n + CHUNK)
-            failure = self.advance(n, n + 1, last)
+        hold those after the last complete step).
+
+        Step n writes its row below the current one; the current row goes back to the top only when the
+        buffer is full, so a step of one system step copies nothing.
+        """
+        width, last_row = self.width, CHUNK
+        end = self.steps_done + count
+        while self.steps_done < end:
+            row = self.current // width
+            if row == last_row:
+                ctypes.memmove(self.buffer, ctypes.addressof(self.buffer) + 8 * self.current, 8 * width)
+                self.current = row = 0
+            n = self.steps_done
+            last = min(end, n + last_row - row)
+            failure = self.advance(n - row, n + 1, last)
             done = last if failure is None else failure[0] - 1
-            if done > n:
-                ctypes.memmove(self.buffer, ctypes.addressof(self.buffer) + 8 * width * (done - n), 8 * width)
+            self.current += width * (done - n)
             self.steps_done = done
             if failure is not None:
                 step, index, call, status = failure
@@ -178,14 +191,13 @@ class System:
                     self.instances[index].fatal = True
                 name = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call]
                 raise self._failure(index, name, t + self.step_size if call == 2 else t, status)
-            n = last
 
     # -- FMU state -------------------------------------------------------------------
     def state(self):
         """The run's state: the step count, the outputs and every inner FMU's serialised state (base64)."""
         inner = []
         self._each(None, None, lambda i, instance: inner.append(base64.b64encode(instance.get_state()).decode()))
-        return {"steps_done": self.steps_done, "row": list(self.row), "inner": inner}
+        return {"steps_done": self.steps_done, "row": self.outputs(), "inner": inner}
 
     def restore(self, state, coupling):
         """Set a state of state(): all inner FMUs or, when one refuses, none (each gets its state back)."""
@@ -197,8 +209,8 @@ class System:
                 for instance, data in zip(self.instances, before["inner"]):
                     instance.set_state(base64.b64decode(data))
             raise
-        self.steps_done = state["steps_done"]
-        self.row[:] = state["row"]
+        self.steps_done, self.current = state["steps_done"], 0
+        self.buffer[:self.width] = state["row"]
         self.use_coupling(coupling)
 
     def terminate(self):
