@@ -18,7 +18,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from auv_cosim.ssp.archive import SspError, checked_entries, open_archive, read_xml
+from auv_cosim.ssp.archive import SspError, checked_entries, fmu_model_description, open_archive, read_xml
 from auv_cosim.ssp.reader import NS, SSD_NAME
 from auv_cosim.ssp.scenarios import PLOT_FORMAT, REFERENCE, SIGNAL
 from auv_cosim.ssp.writer import PLOT_NAME
@@ -119,7 +119,7 @@ def read_layout(path):
         names = archive.namelist()
         if PLOT_NAME in names:
             return parse_description(_read_json(archive, label), f"{label}: {PLOT_NAME}")
-        units = _output_units(read_xml(archive, SSD_NAME, label)) if SSD_NAME in names else {}
+        units = _output_units(read_xml(archive, SSD_NAME, label), archive, label) if SSD_NAME in names else {}
         return Layout(f"{label}: default layout", units=units)
 
 
@@ -136,14 +136,22 @@ def _read_json(archive, label):
         raise SspError(f"{what} is not UTF-8 JSON: {' '.join(str(error).split())}") from None
 
 
-def _output_units(ssd):
-    """{"<component>.<connector>": unit} of the Real output connectors the SSD gives a unit."""
-    units = {}
+def _output_units(ssd, archive, label):
+    """{"<component>.<output>": unit} of every Real output: the unit its SSD connector gives (the unit of
+    what it is joined to, for a generic controller connector), else the unit its FMU declares."""
+    units, declared = {}, {}
     for component in ssd.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+        name, source = component.get("name"), component.get("source", "")
+        if source not in declared and source in archive.namelist():
+            variables = fmu_model_description(archive, source, label).modelVariables
+            declared[source] = {v.name: v.unit for v in variables if v.causality == "output" and v.type == "Real"}
+        for output, unit in declared.get(source, {}).items():
+            if unit:
+                units[f"{name}.{output}"] = unit
         for connector in component.iterfind("ssd:Connectors/ssd:Connector", NS):
             real = connector.find("ssc:Real", NS)
             if connector.get("kind") == "output" and real is not None and real.get("unit"):
-                units[f"{component.get('name')}.{connector.get('name')}"] = real.get("unit")
+                units[f"{name}.{connector.get('name')}"] = real.get("unit")
     return units
 
 

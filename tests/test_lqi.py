@@ -287,7 +287,7 @@ def test_bad_parameter_gives_fmi2_error_naming_it(fmu_dir, host, parameters, fra
     calls = run_calls(parameters) + [["step", 0.0, 0.1], ["get_outputs"]]
     results = host.request(fmu_dir / "LqiController.fmu", calls, go_on=True)
     assert_refused(_result(results, "exit"), fragment)
-    assert_refused(_result(results, "step"), "not stepped: initialisation failed: " + fragment)
+    assert_refused(_result(results, "step"), "fmi2DoStep is not allowed in state error (entered on: instance: initialisation failed: " + fragment)
     assert_finite(_result(results, "get_outputs")["value"])
     assert_alive(host)
 

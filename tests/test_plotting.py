@@ -9,12 +9,13 @@ import zipfile
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from lxml import etree
 
 from auv_cosim.cli import main
 from auv_cosim.master import simulate
 from auv_cosim.master import simulate_to_csv
 from auv_cosim.plotting import (UNKNOWN_UNIT, build_figure, parse_description, plot, read_layout)
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp.reader import NS, SspError
 from auv_cosim.ssp.scenarios import PLOTS, REFERENCE, SIGNAL, SYSTEMS, with_parameters
 from auv_cosim.ssp.writer import PLOT_NAME, SSD_NAME
 
@@ -191,12 +192,15 @@ def test_archive_without_description_plots_one_panel_per_component_and_unit(fmu_
     table = simulate(path, stop_time=0.02, fmus_dir=fmu_dir)
     figure = build_figure(table, layout, "third party")
     fmus = {c.name: c.fmu for c in SYSTEMS["auv-fast2-ude"].components}
+    joined = _connector_units(path)  # a generic controller output says the unit of what it drives
+    assert joined["steering.u"] == "rad" and output_units["UdeSmc"]["u"] == "1"
     drawn = []
     for ax in figure.axes:
         columns = [line.get_gid().split(":", 1)[1] for line in _lines(ax, SIGNAL)]
         components = {column.split(".")[0] for column in columns}
         assert len(components) == 1, columns
-        units = {output_units[fmus[column.split(".")[0]]][column.split(".")[1]] for column in columns}
+        units = {joined.get(column) or output_units[fmus[column.split(".")[0]]][column.split(".")[1]]
+                 for column in columns}
         assert len(units) == 1 and ax.get_ylabel() == f"outputs [{units.pop()}]"
         assert ax.get_title(loc="left") == f"{components.pop()} outputs"
         drawn += columns
@@ -205,13 +209,24 @@ def test_archive_without_description_plots_one_panel_per_component_and_unit(fmu_
     assert _png_ink(plot(table, tmp_path / "third-party.png", "third party", layout)) > 0.05
 
 
-def test_archive_without_units_says_so(fmu_dir, tmp_path):
+def _connector_units(path):
+    """{"component.output": unit} of the output connectors of the archive's SSD that give a unit."""
+    with zipfile.ZipFile(path) as archive:
+        ssd = etree.fromstring(archive.read(SSD_NAME))
+    return {f"{c.get('name')}.{k.get('name')}": k[0].get("unit")
+            for c in ssd.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)
+            for k in c.iterfind("ssd:Connectors/ssd:Connector", NS) if k.get("kind") == "output" and k[0].get("unit")}
+
+
+def test_archive_without_units_in_its_ssd_plots_with_the_fmus_units(fmu_dir, output_units, tmp_path):
     with zipfile.ZipFile(fmu_dir / "benchmark-fast-signdo.ssp") as archive:
         ssd = re.sub(rb' unit="[^"]*"', b"", archive.read(SSD_NAME))
     path = _rewrite(fmu_dir / "benchmark-fast-signdo.ssp", tmp_path / "bare.ssp", {SSD_NAME: ssd}, (PLOT_NAME,))
     table = simulate(path, stop_time=0.001, fmus_dir=fmu_dir)
     labels = {ax.get_ylabel() for ax in build_figure(table, read_layout(path), "bare").axes}
-    assert labels == {f"outputs [{UNKNOWN_UNIT}]"}
+    fmus = {c.name: c.fmu for c in SYSTEMS["benchmark-fast-signdo"].components}
+    expected = {output_units[fmus[c.split(".")[0]]][c.split(".")[1]] for c in table.dtype.names[1:]}
+    assert labels == {f"outputs [{unit}]" for unit in expected} and f"outputs [{UNKNOWN_UNIT}]" not in labels
 
 
 # -- the figure -----------------------------------------------------------------------------------------------------

@@ -132,22 +132,37 @@ def test_element_order_and_default_experiment(documents):
         assert (float(experiment.get("stopTime")), float(algorithm.get("baseStepSize"))) == expected, name
 
 
+def joined_units(root, interfaces, fmus, component):
+    """{connector: unit} of the connected inputs and outputs of component: its FMU variable's unit, or the
+    unit at the other end of the connection when its own is the generic "1" (auv_cosim.ssp.units)."""
+    units = {}
+    for connection in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
+        ends = [(connection.get(f"{side}Element"), connection.get(f"{side}Connector")) for side in ("start", "end")]
+        own = [interfaces[fmus[e]][c].unit for e, c in ends]
+        for (element, name), mine, other in zip(ends, own, reversed(own)):
+            if element == component:
+                units[name] = other if mine == "1" else mine
+    return units
+
+
 def test_connectors_and_connections_match_the_fmus(documents, interfaces):
-    kinds = {"input", "output", "parameter"}
     for name, root in documents.items():
         unit_names = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", NS)}
         fmus = {c.get("name"): _fmu(c) for c in _components(root)}
         for component in _components(root):
             variables = interfaces[_fmu(component)]
             declared = {}
+            joined = joined_units(root, interfaces, fmus, component.get("name"))
             for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
                 variable = variables[connector.get("name")]
                 (kind,) = list(connector)
                 assert connector.get("kind") == variable.causality, f"{name}: {connector.get('name')}"
                 assert etree.QName(kind).localname == variable.type
-                assert kind.get("unit") == variable.unit and (variable.unit is None or variable.unit in unit_names)
+                unit = joined.get(variable.name, variable.unit)
+                assert kind.get("unit") == unit and (unit is None or unit in unit_names)
                 declared[variable.name] = connector
-            assert set(declared) == {v for v, d in variables.items() if d.causality in kinds}
+            # every parameter, and the inputs and outputs a connection joins (fmpy wires unconnected inputs)
+            assert set(declared) == {v for v, d in variables.items() if d.causality == "parameter"} | set(joined)
         ends = []
         for connection in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
             start = interfaces[fmus[connection.get("startElement")]][connection.get("startConnector")]
