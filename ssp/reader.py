@@ -472,6 +472,7 @@ def _end(components, fmus, ssd_units, element_name, connector_name, where):
 
 
 LINEAR_TRANSFORMATION = f"{{{NS['ssc']}}}LinearTransformation"
+CONNECTION_TYPES = ("Real", "Integer", "Boolean", "")  # "": an untyped connector (the FMU variable's type)
 OTHER_TRANSFORMATIONS = frozenset(f"{{{NS['ssc']}}}{kind}MappingTransformation"
                                   for kind in ("Boolean", "Integer", "Enumeration"))
 
@@ -494,11 +495,19 @@ def _connection(element, components, fmus, ssd_units, label):
         if connectors[connector].kind not in kinds:
             raise SspError(f"{label}: connection {text}: {role} connector {element_name}.{connector} is "
                            f"{connectors[connector].kind!r}, must be {' or '.join(kinds)}")
-        if connectors[connector].type not in ("Real", ""):
+        if connectors[connector].type not in CONNECTION_TYPES:
             raise SspError(f"{label}: connection {text}: connector {element_name}.{connector} has type "
-                           f"{connectors[connector].type}; only Real connections are supported")
+                           f"{connectors[connector].type}; connections join Real, Integer or Boolean connectors")
+    types = {components[e].connectors[c].type for e, c in ((start_element, start_connector),
+                                                            (end_element, end_connector))} - {""}
+    if len(types) > 1:
+        raise SspError(f"{label}: connection {text}: joins a {' and a '.join(sorted(types))} connector (SSP "
+                       "converts no type)")
     transformation = units.IDENTITY
     for child in element:  # at most one transformation, and annotations (SSP 1.0 schema)
+        if child.tag == LINEAR_TRANSFORMATION and types & {"Integer", "Boolean"}:
+            raise SspError(f"{label}: connection {text}: ssc:LinearTransformation applies to Real connections "
+                           f"only, this one is {types.pop()}")
         if child.tag == LINEAR_TRANSFORMATION:
             transformation = (_float(child.get("factor", "1"), f"{label}: connection {text}: factor"),
                               _float(child.get("offset", "0"), f"{label}: connection {text}: offset"))

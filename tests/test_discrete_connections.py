@@ -89,7 +89,8 @@ RECEIVER = ("receiver", "Receiver", [("k", "input"), ("flag", "input"), ("x", "i
                                      ("flag_seen", "output"), ("x_seen", "output")], [])
 WIRES = [("counter", "count", "receiver", "k"), ("counter", "odd", "receiver", "flag"),
          ("counter", "ramp", "receiver", "x")]
-UNTYPED = ("count", "odd", "k", "flag")  # connectors without a type: the SSD reader takes Real ones only
+UNTYPED = ("count", "odd", "k", "flag")  # connectors without a type: the master takes the FMU variable's
+TYPED = {"count": "Integer", "k": "Integer", "odd": "Boolean", "flag": "Boolean"}
 
 
 @pytest.fixture(scope="module")
@@ -202,4 +203,42 @@ def test_connections_ssp_does_not_allow_or_the_master_does_not_support_are_refus
     path = system(tmp_path / "wrong.ssp", fmus, [COUNTER, RECEIVER], wires, body)
     with pytest.raises(SspError) as error:
         simulate(path)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def typed(path, fmus, wires, body=None):
+    """The system with its Integer and Boolean connectors typed in the SSD (ssc:Integer, ssc:Boolean)."""
+    system(path, fmus, [COUNTER, RECEIVER], wires)
+    with zipfile.ZipFile(path) as archive:
+        text = archive.read("SystemStructure.ssd").decode()
+    for name, kind in TYPED.items():
+        text = re.sub(rf'(<ssd:Connector name="{name}" kind="\w+">)(</ssd:Connector>)', rf"\1<ssc:{kind}/>\2", text)
+    if body is not None:
+        assert body[0] in text
+        text = text.replace(*body)
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("SystemStructure.ssd", text)
+        for name, fmu in fmus.items():
+            archive.write(fmu, f"resources/{name}.fmu")
+    return path
+
+
+def test_typed_integer_and_boolean_connectors_pass_the_same_values(fmus, tmp_path):
+    path = typed(tmp_path / "typed.ssp", fmus, WIRES)
+    with zipfile.ZipFile(path) as archive:
+        assert b'<ssc:Integer/>' in archive.read("SystemStructure.ssd")
+    result = simulate(path)
+    check(result, expected(START + n))
+
+
+@pytest.mark.parametrize("wires, body, message", [
+    ([("counter", "odd", "receiver", "k")], None,
+     "connection counter.odd -> receiver.k: joins a Boolean and a Integer connector (SSP converts no type)"),
+    ([("counter", "count", "receiver", "k", (2.0, 0.0))], None,
+     "connection counter.count -> receiver.k: ssc:LinearTransformation applies to Real connections only, this "
+     "one is Integer"),
+])
+def test_typed_connectors_the_reader_refuses(fmus, tmp_path, wires, body, message):
+    with pytest.raises(SspError) as error:
+        simulate(typed(tmp_path / "wrong-typed.ssp", fmus, wires, body))
     assert message in str(error.value) and "\n" not in str(error.value)
