@@ -266,3 +266,22 @@ def test_an_interrupted_run_stops_cleanly_and_keeps_its_rows(fmu_dir, tmp_path):
     reference = simulate("benchmark-fast-sta", stop_time=t, fmus_dir=fmu_dir)
     assert all(np.array_equal(csv[name], reference[name]) for name in reference.dtype.names)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.csv"]
+
+
+def test_each_session_gets_the_messages_of_its_own_fmus(fmu_dir):
+    """fmpy's message proxy keeps one logger for the whole process: the messages of a session's FMUs must
+    still reach that session, with another session open and after fmpy.simulate_fmu gave the proxy its own
+    (since freed) logger."""
+    import fmpy
+
+    from auv_cosim.master.errors import CosimError
+    from auv_cosim.master.session import Session
+
+    with Session(fmu_dir / "benchmark-fast-sta.ssp") as first, Session(fmu_dir / "benchmark-fast-sta.ssp") as second:
+        fmpy.simulate_fmu(str(fmu_dir / "ThirdOrderPlant.fmu"), stop_time=0.01)
+        for session in (first, second):
+            with pytest.raises(CosimError) as error:
+                session.run([("controller", "K", -1.0)], stop_time=1e-3)
+            assert "K = -1.0" in str(error.value)
+        assert all(log.messages == [] or all("K = -1.0" in m for _, s, m in log.messages if s >= 3)
+                   for log in (first.log, second.log))

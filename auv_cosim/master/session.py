@@ -84,6 +84,7 @@ class Session:
             extra[component].append(self.parameter(component, name, value))
         recorder = TableRecorder()
         self.log.messages.clear()  # an error message names this run's failure only
+        self.log.claim()
 
         def begin(start, stop):
             for slave in self.slaves:

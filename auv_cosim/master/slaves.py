@@ -8,8 +8,10 @@ The FMUs' libraries stay loaded: unloading a pythonfmu library runs its
 use-after-free at unload (see auv_cosim/build/fmi2_status_shim.c).
 """
 import ctypes
+import itertools
 import os
 import re
+import weakref
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -55,21 +57,46 @@ def _raw(fmu, name, prototype):
     return prototype(ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value)
 
 
+def _dispatch(environment, instance, status, category, message):
+    """The one logger of the process: hands a message to the Log whose callbacks the FMU instance got.
+
+    fmpy's message proxy (fmpy.logging.addLoggerProxy, which formats the variadic message in C) keeps a
+    single logger for the whole process, the last one it was given: with one logger per Log, a second Log
+    took every message of the first one's FMUs, and a Log gone left the proxy calling freed memory. The
+    FMI componentEnvironment says which Log a message belongs to.
+    """
+    log = _LOGS.get(environment or 0)
+    if log is not None:
+        log.record(instance, status, message)
+
+
+_LOGS = weakref.WeakValueDictionary()  # componentEnvironment -> Log
+_KEYS = itertools.count(1)
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+
+
 class Log:
-    """Collects the messages the FMUs log, per instance, through one FMI logger callback."""
+    """Collects the messages the FMUs log, per instance, through the FMI logger callback."""
 
     def __init__(self):
         self.messages = []
+        self.key = next(_KEYS)
+        _LOGS[self.key] = self
         self.callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._record)
-        self.callbacks.logger = self._logger
+        self.callbacks.logger = _DISPATCH
+        self.callbacks.componentEnvironment = self.key
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        from fmpy.logging import addLoggerProxy  # formats the variadic message in C
+        self.claim()
 
+    def claim(self):
+        """Make _DISPATCH the proxy's logger again (fmpy.simulate_fmu, for one, gives it its own and frees it)."""
+        from fmpy.logging import addLoggerProxy
+
+        self.callbacks.logger = _DISPATCH
         addLoggerProxy(ctypes.byref(self.callbacks))
 
-    def _record(self, environment, instance, status, category, message):
+    def record(self, instance, status, message):
         text = message.decode("utf-8", "replace") if message else ""
         self.messages.append((instance.decode("utf-8", "replace") if instance else "", status, text))
 
