@@ -7,7 +7,7 @@
  *   naming the function and the state;
  * - every parameter checked when initialisation mode is left, every input and output at every step:
  *   fmi2Error and a message naming the variable, its value and the accepted range; the outputs keep
- *   their values; the instance is then in the Error state (FMI 2.0: go on from a saved FMU state, or
+ *   their values; the instance is then in the error state (FMI 2.0: go on from a saved FMU state, or
  *   reset);
  * - doStep refuses a step size <= 0 and a communication point that is not the FMU's time, to 1e-6 of a
  *   step + 4 ulps, as auv_cosim/fmi/slave.py does;
@@ -69,7 +69,7 @@ static int illegal(Instance *instance, unsigned allowed, const char *function)
     return 1;
 }
 
-/* Log a failure of the model or of the step, and put the instance into the Error state. */
+/* Log a failure of the model or of the step, and put the instance into the error state. */
 static fmi2Status enter_error(Instance *instance, const char *text)
 {
     snprintf(instance->last_error, sizeof instance->last_error, "%s", text);

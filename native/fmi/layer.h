@@ -34,7 +34,7 @@ typedef struct {
     const char **input_names;
     const char **output_names;
     int input_count, output_count;
-    char last_error[2 * MESSAGE_SIZE]; /* why the instance went into the Error state */
+    char last_error[2 * MESSAGE_SIZE]; /* why the instance went into the error state */
 } Instance;
 
 int check_value(const VariableInfo *info, const Value *value, Message *message);

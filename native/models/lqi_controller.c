@@ -39,7 +39,7 @@ static void tuple_text(char *text, size_t size, const double *values, int count)
 }
 
 /* lqi.feedforward_row: b.b non-zero with a finite inverse, the rows finite. */
-static int feedforward_row(Lqi *law, const double a[3][3], const double b[3], Message *message)
+static int feedforward_row(Lqi *law, double a[3][3], const double b[3], Message *message)
 {
     char b_text[128], bb_text[40], row_text[128], rows[3][128], a_text[400];
     double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];

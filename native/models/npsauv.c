@@ -591,7 +591,7 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
 {
     (void)t;
     NpsAuv *model = state;
-    double fins[FIN_COUNT], count, terms[FIN_TERMS], held[4];
+    double fins[FIN_COUNT], count = 1.0, terms[FIN_TERMS], held[4];
     double n = held_inputs(model, inputs, fins);
     if (substeps(model, h, &count, message))
         return 1;

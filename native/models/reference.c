@@ -131,7 +131,7 @@ static void limited_transition(LimitedTransition *tr, double height, double rate
 
 static void transition_at(const LimitedTransition *tr, double s, double out[4])
 {
-    out[1] = out[2] = out[3] = 0.0;
+    out[0] = out[1] = out[2] = out[3] = 0.0;
     if (s < 0.0) {
         out[0] = 0.0;
         return;
