@@ -96,6 +96,8 @@ int fail(Message *message, const char *format, ...)
 
 /* The shortest text that reads back to the same double, as Python's repr(float) writes it. */
 void format_real(char *text, size_t size, double value);
+/* "(a, b, c)": count doubles as Python's repr writes a tuple of them. */
+void format_tuple(char *text, size_t size, const double *values, int count);
 
 /* Each model defines these. */
 extern const size_t model_state_size; /* sizeof its state struct */

@@ -85,6 +85,18 @@ void format_real(char *text, size_t size, double value)
     }
 }
 
+void format_tuple(char *text, size_t size, const double *values, int count)
+{
+    char shown[40];
+    size_t used = (size_t)snprintf(text, size, "(");
+    for (int i = 0; i < count && used < size; i++) {
+        format_real(shown, sizeof shown, values[i]);
+        used += (size_t)snprintf(text + used, size - used, "%s%s", i ? ", " : "", shown);
+    }
+    if (used < size)
+        snprintf(text + used, size - used, ")");
+}
+
 /* " [unit]" unless the unit is dimensionless or absent, as checks.py writes it. */
 static const char *unit_suffix(const VariableInfo *info, char *text, size_t size)
 {

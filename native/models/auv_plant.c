@@ -11,7 +11,6 @@
  * saturation flags.
  */
 #include <math.h>
-#include <stdio.h>
 
 #include "auv_planes.h"
 #include "fin_actuator.h"
@@ -36,28 +35,16 @@ typedef struct {
 
 const size_t model_state_size = sizeof(AuvPlant);
 
-static void tuple_text(char *text, size_t size, const double *values, int count)
-{
-    char shown[40];
-    size_t used = (size_t)snprintf(text, size, "(");
-    for (int i = 0; i < count && used < size; i++) {
-        format_real(shown, sizeof shown, values[i]);
-        used += (size_t)snprintf(text + used, size - used, "%s%s", i ? ", " : "", shown);
-    }
-    if (used < size)
-        snprintf(text + used, size - used, ")");
-}
-
 /* LumpedUncertainty(surface, A, b, A_p, b_p, label). */
 static int lumped(AuvPlane *plane, const double s[3], double a[3][3], const double b[3], double ap[3][3],
                   const double bp[3], const char *label, Message *message)
 {
     char sb_text[40], s_text[128], b_text[128], all[200];
     double sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2];
-    tuple_text(s_text, sizeof s_text, s, 3);
+    format_tuple(s_text, sizeof s_text, s, 3);
     if (!(sb != 0.0 && isfinite(sb) && isfinite(1.0 / sb))) {
         format_real(sb_text, sizeof sb_text, sb);
-        tuple_text(b_text, sizeof b_text, b, 3);
+        format_tuple(b_text, sizeof b_text, b, 3);
         return fail(message, "S*b = %s for the surface %s = %s and the input b = %s: must be non-zero with a finite "
                     "inverse (the surface must see b)", sb_text, label, s_text, b_text);
     }
@@ -74,7 +61,7 @@ static int lumped(AuvPlane *plane, const double s[3], double a[3][3], const doub
     plane->s_db = s_db;
     const double values[4] = {plane->s_da[0], plane->s_da[1], plane->s_da[2], s_db};
     if (!(isfinite(values[0]) && isfinite(values[1]) && isfinite(values[2]) && isfinite(values[3]))) {
-        tuple_text(all, sizeof all, values, 4);
+        format_tuple(all, sizeof all, values, 4);
         return fail(message, "%s (A_p - A, b_p - b) = %s: not finite, the surface %s = %s is too large", label, all,
                     label, s_text);
     }

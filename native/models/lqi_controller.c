@@ -26,24 +26,12 @@ typedef struct {
 
 const size_t model_state_size = sizeof(Lqi);
 
-static void tuple_text(char *text, size_t size, const double *values, int count)
-{
-    char shown[40];
-    size_t used = (size_t)snprintf(text, size, "(");
-    for (int i = 0; i < count && used < size; i++) {
-        format_real(shown, sizeof shown, values[i]);
-        used += (size_t)snprintf(text + used, size - used, "%s%s", i ? ", " : "", shown);
-    }
-    if (used < size)
-        snprintf(text + used, size - used, ")");
-}
-
 /* lqi.feedforward_row: b.b non-zero with a finite inverse, the rows finite. */
 static int feedforward_row(Lqi *law, double a[3][3], const double b[3], Message *message)
 {
     char b_text[128], bb_text[40], row_text[128], rows[3][128], a_text[400];
     double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
-    tuple_text(b_text, sizeof b_text, b, 3);
+    format_tuple(b_text, sizeof b_text, b, 3);
     if (!(bb != 0.0 && isfinite(bb) && isfinite(1.0 / bb))) {
         format_real(bb_text, sizeof bb_text, bb);
         return fail(message, "B.B = %s (B = %s) must be non-zero with a finite inverse: the input must reach the "
@@ -60,9 +48,9 @@ static int feedforward_row(Lqi *law, double a[3][3], const double b[3], Message 
         finite = finite && isfinite(law->row_dx[j]) && isfinite(law->row_x[j]);
     }
     if (!finite) {
-        tuple_text(row_text, sizeof row_text, law->row_x, 3);
+        format_tuple(row_text, sizeof row_text, law->row_x, 3);
         for (int i = 0; i < 3; i++)
-            tuple_text(rows[i], sizeof rows[i], a[i], 3);
+            format_tuple(rows[i], sizeof rows[i], a[i], 3);
         snprintf(a_text, sizeof a_text, "(%s, %s, %s)", rows[0], rows[1], rows[2]);
         return fail(message, "B^T A / (B.B) = %s (A = %s, B = %s) is not finite: A or B too large", row_text, a_text,
                     b_text);

@@ -15,7 +15,6 @@
  * w_r, the applied fins and n, the fins' saturation flags.
  */
 #include <math.h>
-#include <stdio.h>
 #include <string.h>
 
 #include "fin_actuator.h"

@@ -23,19 +23,6 @@ double domain_factor(const char *domain, double sb)
     return 1.0; /* "printed" (the parameter check admits these three) */
 }
 
-/* "(a, b, c)" with each double as Python's repr writes it. */
-static void tuple_text(char *text, size_t size, const double *values, int count)
-{
-    char shown[40];
-    size_t used = (size_t)snprintf(text, size, "(");
-    for (int i = 0; i < count && used < size; i++) {
-        format_real(shown, sizeof shown, values[i]);
-        used += (size_t)snprintf(text + used, size - used, "%s%s", i ? ", " : "", shown);
-    }
-    if (used < size)
-        snprintf(text + used, size - used, ")");
-}
-
 int sliding_mode_build(SlidingMode *smc, const Values *p, int anti_windup, Message *message)
 {
     const fmi2ValueReference a_vr[3][3] = {{VR_A11, VR_A12, VR_A13}, {VR_A21, VR_A22, VR_A23},
@@ -53,8 +40,8 @@ int sliding_mode_build(SlidingMode *smc, const Values *p, int anti_windup, Messa
     smc->sb = s[0] * b[0] + s[1] * b[1] + s[2] * b[2];
     if (!(smc->sb != 0.0 && isfinite(smc->sb) && isfinite(1.0 / smc->sb))) {
         format_real(sb_text, sizeof sb_text, smc->sb);
-        tuple_text(s_text, sizeof s_text, s, 3);
-        tuple_text(b_text, sizeof b_text, b, 3);
+        format_tuple(s_text, sizeof s_text, s, 3);
+        format_tuple(b_text, sizeof b_text, b, 3);
         return fail(message, "S*B = %s (S = %s, B = %s) must be non-zero with a finite inverse: else the sliding "
                     "surface does not see the input, (S B)^-1 in eq. (16) is singular", sb_text, s_text, b_text);
     }
@@ -66,10 +53,10 @@ int sliding_mode_build(SlidingMode *smc, const Values *p, int anti_windup, Messa
         smc->sa[j] = sum;
     }
     if (!(isfinite(smc->sa[0]) && isfinite(smc->sa[1]) && isfinite(smc->sa[2]))) {
-        tuple_text(sa_text, sizeof sa_text, smc->sa, 3);
-        tuple_text(s_text, sizeof s_text, s, 3);
+        format_tuple(sa_text, sizeof sa_text, smc->sa, 3);
+        format_tuple(s_text, sizeof s_text, s, 3);
         for (int i = 0; i < 3; i++)
-            tuple_text(rows[i], sizeof rows[i], a[i], 3);
+            format_tuple(rows[i], sizeof rows[i], a[i], 3);
         snprintf(a_text, sizeof a_text, "(%s, %s, %s)", rows[0], rows[1], rows[2]);
         return fail(message, "S A = %s (S = %s, A = %s) is not finite: A or S too large", sa_text, s_text, a_text);
     }
