@@ -46,6 +46,7 @@ def _count(text):
 
 def _build(args):
     from auv_cosim.build.fmus import build_all
+    from auv_cosim.build.native import build_native
     from auv_cosim.build.system_fmus import build_system_fmus
     from auv_cosim.ssp.writer import write_archives
 
@@ -54,6 +55,8 @@ def _build(args):
     for path in write_archives(args.out):
         print(path)
     for path in build_system_fmus(args.out):  # each system also as one FMU, beside its .ssp
+        print(path)
+    for path in build_native(args.out / "native", args.out):  # the native FMUs and their systems
         print(path)
 
 
@@ -135,6 +138,8 @@ def _sweep_parser(commands):
                        "(e.g. tcp://host:8786; workers started with 'dask worker ADDRESS --nthreads 1')")
     sweep.add_argument("--chunk", help="runs per task (default: 4 tasks per worker, at most 50 runs each)")
     sweep.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    sweep.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
+                        "from <fmus>/native (same numbers, no Python inside the FMUs)")
     sweep.set_defaults(handler=_sweep)
     return sweep
 
@@ -202,7 +207,8 @@ def _design_parser(commands):
 def parser():
     main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
     commands = main.add_subparsers(dest="command", required=True)
-    build = commands.add_parser("build", help="build every FMU, every .ssp archive and each system as one FMU")
+    build = commands.add_parser("build", help="build every FMU, every .ssp archive, each system as one FMU, and the native FMUs and their "
+                                "systems (<out>/native)")
     build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     build.set_defaults(handler=_build)
     listing = commands.add_parser("list", help="list the systems with a one-line description")
@@ -216,6 +222,8 @@ def parser():
     run.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
                      help="coupling scheme (default: gauss-seidel)")
     run.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    run.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
+                        "from <fmus>/native (same numbers, no Python inside the FMUs)")
     run.set_defaults(handler=_run)
     report = commands.add_parser("report", help="re-run the paper's simulations; figures, metrics, verdicts")
     report.add_argument("--out", type=Path, default=Path("report"), help="output folder (default: report)")
@@ -223,6 +231,8 @@ def parser():
     report.add_argument("--jobs", type=_count, help="local Dask worker processes, one thread each (default: number "
                         "of cores)")
     report.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    report.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
+                        "from <fmus>/native (same numbers, no Python inside the FMUs)")
     report.add_argument("--readme", type=Path, help="also rewrite the lines between <!-- report:begin --> and "
                         "<!-- report:end --> of this markdown file (summary figure linked relative to it)")
     report.set_defaults(handler=_report)
@@ -253,6 +263,8 @@ def _handle(commands, args):
     from auv_cosim.master import UnknownSystem
     from auv_cosim.ssp.reader import SspError
 
+    if getattr(args, "native", False):
+        args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.build.native)
     try:
         args.handler(args)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are

@@ -1,0 +1,38 @@
+"""`--native` on the command line: run and sweep take the native variant of a system from <fmus>/native.
+
+The reference is the same command without --native (the pythonfmu FMUs): the native FMUs give the same
+numbers bit for bit (tests/test_native_crosscheck.py), so the CSVs must be the same bytes.
+"""
+import csv
+
+from auv_cosim.cli import main
+from tests.native_support import native_folder
+
+
+def test_run_native_writes_the_same_csv(fmu_dir, tmp_path):
+    native_folder(fmu_dir)
+    for variant, extra in (("python", []), ("native", ["--native"])):
+        code = main(["run", "auv-fast2-sta-fins", "--fmus", str(fmu_dir), "--stop-time", "2.0",
+                     "--out", str(tmp_path / f"{variant}.csv")] + extra)
+        assert code == 0
+    assert (tmp_path / "native.csv").read_bytes() == (tmp_path / "python.csv").read_bytes()
+
+
+def test_run_native_without_native_systems_names_the_folder(tmp_path, capsys):
+    (tmp_path / "fmus").mkdir()
+    assert main(["run", "auv-fast2-sta", "--native", "--fmus", str(tmp_path / "fmus")]) == 2
+    message = capsys.readouterr().err
+    assert "unknown system 'auv-fast2-sta'" in message and str(tmp_path / "fmus" / "native") in message
+
+
+def test_sweep_native_gives_the_same_metrics(fmu_dir, tmp_path):
+    native_folder(fmu_dir)
+    tables = {}
+    for variant, extra in (("python", []), ("native", ["--native"])):
+        out = tmp_path / variant
+        code = main(["sweep", "benchmark-fast-sta", "--fmus", str(fmu_dir), "--vary", "controller.K=grid(4,6,2)",
+                     "--stop-time", "1.0", "--workers", "1", "--out", str(out)] + extra)
+        assert code == 0
+        with open(out / "results.csv", newline="") as handle:
+            tables[variant] = [{k: v for k, v in row.items() if "wall" not in k} for row in csv.DictReader(handle)]
+    assert tables["native"] == tables["python"] and len(tables["python"]) == 2
