@@ -32,10 +32,14 @@ from auv_cosim.system_fmu.system import SUPPORT_LIBRARY
 RUNTIME = {  # bundled module -> its source module
     "stepping": "auv_cosim.master.stepping",
     "calling_sequence": "auv_cosim.fmi.calling_sequence",
+    "checks": "auv_cosim.fmi.checks",
+    "fmu_state": "auv_cosim.fmi.fmu_state",
+    "model_slave": "auv_cosim.fmi.slave",
     "fmi2": "auv_cosim.system_fmu.fmi2",
     "system": "auv_cosim.system_fmu.system",
     "slave": "auv_cosim.system_fmu.slave",
 }
+PACKAGES = ("auv_cosim.fmi",)  # packages whose bundled modules are imported by name from the package
 _RUNTIME_IMPORT = re.compile(r"^from (auv_cosim\.[\w.]+) import ", re.MULTILINE)
 FMI_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
 
@@ -52,14 +56,15 @@ def _bundle(package, library):
     """The runtime modules, their project imports rewritten to the bundled package."""
     package.mkdir()
     (package / "__init__.py").write_text('"""Runtime of a system FMU (bundled copy of auv_cosim modules)."""\n')
-    origins = {source: stem for stem, source in RUNTIME.items()}
+    origins = {source: f".{stem}" for stem, source in RUNTIME.items()}
+    origins.update({package: "" for package in PACKAGES})  # from auv_cosim.fmi import fmu_state
     for stem, source in RUNTIME.items():
         text = Path(importlib.import_module(source).__file__).read_text()
 
         def rewrite(match):
             if match.group(1) not in origins:
                 raise BuildError(f"{source}: imports {match.group(1)}, which a system FMU does not bundle")
-            return f"from {library}.{origins[match.group(1)]} import "
+            return f"from {library}{origins[match.group(1)]} import "
 
         (package / f"{stem}.py").write_text(_RUNTIME_IMPORT.sub(rewrite, text))
 

@@ -21,20 +21,20 @@ GENERATOR_WORD = 2 ** 32  # the integers of an internal state (counters, indices
 GENERATOR_WORDS = 625  # random.Random.getstate(): 624 words of the Mersenne Twister and its position
 
 
-def to_bytes(state):
+def to_bytes(state, header=STATE_HEADER):
     """The state as JSON behind the header and the SHA-256 digest of the JSON."""
     payload = json.dumps(state).encode("utf-8")
-    return STATE_HEADER + hashlib.sha256(payload).hexdigest().encode("ascii") + b"\n" + payload
+    return header + hashlib.sha256(payload).hexdigest().encode("ascii") + b"\n" + payload
 
 
-def from_bytes(data):
+def from_bytes(data, header=STATE_HEADER):
     """The state of to_bytes, or {"unreadable": why} when the header is missing, the digest does not match or
     the JSON does not parse (refused when set)."""
-    digest_end = len(STATE_HEADER) + 64
-    if not data.startswith(STATE_HEADER) or data[digest_end:digest_end + 1] != b"\n":
-        return {"unreadable": "no auv-cosim state header (version 2)"}
+    digest_end = len(header) + 64
+    if not data.startswith(header) or data[digest_end:digest_end + 1] != b"\n":
+        return {"unreadable": f"no auv-cosim state header ({header.decode('ascii').removesuffix(' sha256:')})"}
     payload = data[digest_end + 1:]
-    if hashlib.sha256(payload).hexdigest().encode("ascii") != data[len(STATE_HEADER):digest_end]:
+    if hashlib.sha256(payload).hexdigest().encode("ascii") != data[len(header):digest_end]:
         return {"unreadable": "its SHA-256 digest does not match: the bytes were changed or cut"}
     try:
         return json.loads(payload.decode("utf-8"))

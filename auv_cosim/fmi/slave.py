@@ -39,7 +39,8 @@ class UnitReal(Real):
     def to_xml(self):
         element = super().to_xml()
         real = element.find("Real")
-        real.set("unit", self.unit)
+        if self.unit:  # a variable of a third-party FMU, in a system FMU, may have none
+            real.set("unit", self.unit)
         if real.get("start") is not None:
             real.set("start", repr(float(self.start)))  # the shortest text that reads back to the same double
         return element

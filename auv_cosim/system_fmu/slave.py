@@ -11,7 +11,6 @@ communicationStepSize / step inner steps, which must be a whole number. Errors a
 logged with status fmi2Error and the slave returns; the build's status shim
 (auv_cosim/build/fmi2_status_shim.c) hands fmi2Error to the importer.
 """
-import hashlib
 import json
 import math
 import sys
@@ -21,7 +20,9 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variab
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
+from auv_cosim.fmi import fmu_state
 from auv_cosim.fmi.calling_sequence import STATE_REPORT_CATEGORY
+from auv_cosim.fmi.slave import UnitReal
 from auv_cosim.system_fmu.system import COUPLINGS, InnerFailure, System
 
 CONFIG = "system.json"  # in the FMU's resources, written by auv_cosim.build.system_fmus
@@ -30,23 +31,6 @@ TYPES = {"Real": (Real, float), "Integer": (Integer, int), "Boolean": (Boolean, 
 # pythonfmu 0.7 releases one reference to the slave module's namespace per fmi2Instantiate (see
 # auv_cosim.fmi.slave): each instance adds the reference that fmi2Instantiate takes back
 _MODULE_NAMESPACES = []
-
-
-class _UnitReal(Real):
-    """A Real variable with its unit, writing its start value to the last bit (repr), as auv_cosim.fmi.slave's."""
-
-    def __init__(self, name, unit, **kwargs):
-        super().__init__(name, **kwargs)
-        self.unit = unit
-
-    def to_xml(self):
-        element = super().to_xml()
-        real = element.find("Real")
-        if self.unit:
-            real.set("unit", self.unit)
-        if real.get("start") is not None:
-            real.set("start", repr(float(self.start)))
-        return element
 
 
 class SystemSlave(Fmi2Slave):
@@ -75,7 +59,7 @@ class SystemSlave(Fmi2Slave):
         self._parameters = {}  # value reference -> (name, FMI type, component index, inner value reference)
         self._outputs = len(config["outputs"])
         for name, unit, description in config["outputs"]:
-            self._declare(_UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+            self._declare(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                     initial=Fmi2Initial.calculated, description=description))
         self._declare_parameter("coupling", "String", None, COUPLINGS[0], "coupling of the components over a step: "
                                 "gauss-seidel (in SSD order, each sees the new outputs of those before it) or "
@@ -90,7 +74,7 @@ class SystemSlave(Fmi2Slave):
     def _declare_parameter(self, name, kind, unit, start, description, inner):
         options = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                        initial=Fmi2Initial.exact, description=description)
-        variable = _UnitReal(name, unit, **options) if kind == "Real" else TYPES[kind][0](name, **options)
+        variable = UnitReal(name, unit, **options) if kind == "Real" else TYPES[kind][0](name, **options)
         reference = self._declare(variable)
         self.values[name] = start
         self._parameters[reference] = (name, kind) + (inner or (None, None))
@@ -367,23 +351,12 @@ class SystemSlave(Fmi2Slave):
     @staticmethod
     def _fmu_state_to_bytes(state):
         """The state as JSON behind a header with the SHA-256 digest of the JSON, so damaged bytes are refused."""
-        payload = json.dumps(state).encode("utf-8")
-        return STATE_HEADER + hashlib.sha256(payload).hexdigest().encode("ascii") + b"\n" + payload
+        return fmu_state.to_bytes(state, STATE_HEADER)
 
     @staticmethod
     def _fmu_state_from_bytes(state):
         """The state of _fmu_state_to_bytes, or a marker that setting it refuses."""
-        digest_end = len(STATE_HEADER) + 64
-        if not state.startswith(STATE_HEADER) or state[digest_end:digest_end + 1] != b"\n":
-            return {"unreadable": "no auv-cosim system state header"}
-        payload = state[digest_end + 1:]
-        if hashlib.sha256(payload).hexdigest().encode("ascii") != state[len(STATE_HEADER):digest_end]:
-            return {"unreadable": "its SHA-256 digest does not match: the bytes were changed or cut"}
-        try:
-            return json.loads(payload.decode("utf-8"))
-        except ValueError as error:
-            return {"unreadable": f"{type(error).__name__}: {error}"}
-
+        return fmu_state.from_bytes(state, STATE_HEADER)
 
 def _of_type(kind, value):
     """True if value is a value of the FMI type kind as the slave holds it (JSON gives int for 2.0: accepted)."""
