@@ -58,6 +58,8 @@ def _build(args):
         print(path)
     for path in build_native(args.out / "native", args.out):  # the native FMUs and their systems
         print(path)
+    for path in build_system_fmus(args.out / "native"):  # each native system as one FMU too
+        print(path)
 
 
 def _list(args):

@@ -4,6 +4,7 @@ The reference is the same command without --native (the pythonfmu FMUs): the nat
 numbers bit for bit (tests/test_native_crosscheck.py), so the CSVs must be the same bytes.
 """
 import csv
+import zipfile
 
 from auv_cosim.cli import main
 from tests.native_support import native_folder
@@ -36,3 +37,21 @@ def test_sweep_native_gives_the_same_metrics(fmu_dir, tmp_path):
         with open(out / "results.csv", newline="") as handle:
             tables[variant] = [{k: v for k, v in row.items() if "wall" not in k} for row in csv.DictReader(handle)]
     assert tables["native"] == tables["python"] and len(tables["python"]) == 2
+
+
+def test_a_native_system_as_one_fmu_in_fmpy(fmu_dir, tmp_path):
+    """The system FMU built from a native system: its inner FMUs are the C ones, the numbers the master's."""
+    import fmpy
+    import numpy as np
+
+    from auv_cosim.build.system_fmus import build_system_fmus
+    from auv_cosim.master import simulate
+
+    native = native_folder(fmu_dir)
+    (path,) = build_system_fmus(native, ["auv-fast2-sta"], destination=tmp_path)
+    with zipfile.ZipFile(path) as archive:
+        assert "auv cosim native" in archive.read("resources/fmus/fmu0/modelDescription.xml").decode().lower() \
+            .replace("-", " ")
+    ours = simulate(fmu_dir / "auv-fast2-sta.ssp", stop_time=0.5)
+    theirs = fmpy.simulate_fmu(str(path), stop_time=0.5, output_interval=1e-3)
+    assert [name for name in ours.dtype.names if not np.array_equal(ours[name], theirs[name])] == []
