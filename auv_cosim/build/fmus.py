@@ -143,18 +143,25 @@ def build_fmu(fmu, destination, shim):
             (package / f"{stem}.py").write_text(_rewrite(path.read_text(), library, path))
         slave = temp / f"{name}.py"
         slave.write_text(_rewrite(script.read_text(), library, script))
-        try:
-            fmu_path = Path(FmuBuilder.build_FMU(
-                slave, dest=Path(destination) / f"{fmu}.fmu", project_files=[package],
-                needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True))
-        finally:
-            for module in [m for m in sys.modules if m == name or m.startswith(library)]:
-                del sys.modules[module]
-            while str(temp) in sys.path:
-                sys.path.remove(str(temp))
-            importlib.invalidate_caches()
+        fmu_path = build_with_pythonfmu(slave, Path(destination) / f"{fmu}.fmu", [package], library)
     complete_fmu(fmu_path, shim)
     return fmu_path
+
+
+def build_with_pythonfmu(script, target, project_files, library):
+    """pythonfmu's build of the slave module script (with the bundled package library among project_files) into
+    target, declaring what the project's slaves do; afterwards the build's modules and sys.path entry are gone
+    again, so that the next FMU's bundled copies are imported afresh. Returns the FMU's path."""
+    module, folder = script.stem, str(script.parent)
+    try:
+        return Path(FmuBuilder.build_FMU(script, dest=target, project_files=project_files, needsExecutionTool=False,
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+    finally:
+        for name in [m for m in sys.modules if m == module or m.startswith(library)]:
+            del sys.modules[name]
+        while folder in sys.path:
+            sys.path.remove(folder)
+        importlib.invalidate_caches()
 
 
 def build_all(destination, names=None):

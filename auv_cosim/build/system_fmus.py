@@ -15,14 +15,11 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
 
-from pythonfmu import FmuBuilder
-
-from auv_cosim.build.fmus import BuildError, compile_shim, complete_fmu
+from auv_cosim.build.fmus import BuildError, build_with_pythonfmu, compile_shim, complete_fmu
 from auv_cosim.master.plan import Plan, outputs_wanted
 from auv_cosim.master.run import _extract, load_slaves
 from auv_cosim.master.slaves import Log
@@ -164,18 +161,8 @@ def build_system_fmu(ssp_path, destination, shim, support):
                           "_NAMESPACE = [globals()]\n\n\n"
                           f"class {identifier}(SystemSlave):\n"
                           f'    """The system {structure.name}; everything else comes from resources/system.json."""\n')
-        target = Path(destination) / f"{structure.name}.fmu"
-        try:
-            path = Path(FmuBuilder.build_FMU(script, dest=target, project_files=[temp / library, staged, config,
-                                                                               archive_files, support],
-                                             needsExecutionTool=False, canGetAndSetFMUstate=True,
-                                             canSerializeFMUstate=True))
-        finally:
-            for name in [m for m in sys.modules if m == module or m.startswith(library)]:
-                del sys.modules[name]
-            while str(temp) in sys.path:
-                sys.path.remove(str(temp))
-            importlib.invalidate_caches()
+        path = build_with_pythonfmu(script, Path(destination) / f"{structure.name}.fmu",
+                                    [temp / library, staged, config, archive_files, support], library)
     complete_fmu(path, shim)
     return path
 
