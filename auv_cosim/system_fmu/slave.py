@@ -85,10 +85,11 @@ class SystemSlave(Fmi2Slave):
         self.log(f"{self.instance_name}: {message}".replace("%", "%%"), Fmi2Status.error)
         return False
 
-    def _forward_messages(self):
-        """Hand the inner FMUs' messages to the importer's logger."""
-        if self.system is not None and self.system.messages.entries:
-            for instance, status, text in self.system.messages.take():
+    def _forward_messages(self, system=None):
+        """Hand the messages of the inner FMUs (of system, default this instance's) to the importer's logger."""
+        system = system or self.system
+        if system is not None and system.messages.entries:
+            for instance, status, text in system.messages.take():
                 self.log(f"{instance}: {text}".replace("%", "%%"), Fmi2Status(min(max(status, 0), 4)))
 
     # -- get and set ------------------------------------------------------------------
@@ -175,17 +176,12 @@ class SystemSlave(Fmi2Slave):
             system.start(self.stop_time, parameters, self.coupling)
         except InnerFailure as error:
             self.failure = str(error)
-            self._forward_messages_of(system)
+            self._forward_messages(system)
             system.free()
             return self._error(self.failure)
         self.system = system
         self._forward_messages()
         return True
-
-    def _forward_messages_of(self, system):
-        self.system, kept = system, self.system
-        self._forward_messages()
-        self.system = kept
 
     def _not_ready(self, action):
         if self.failure is not None:
@@ -335,7 +331,7 @@ class SystemSlave(Fmi2Slave):
                     system.instantiate()
                 system.restore(state["run"], state["coupling"])
             except (InnerFailure, ValueError) as error:  # binascii.Error is a ValueError
-                self._forward_messages_of(system)
+                self._forward_messages(system)
                 if fresh:
                     system.free()
                 return self._error(f"FMU state not set: {error}")
