@@ -102,11 +102,13 @@ def fmus(tmp_path_factory):
             "Receiver": receiver}
 
 
-def system(path, fmus, components, wires, body=None):
-    """An .ssp of the components and wires; body: (text, replacement) applied to the SSD first."""
+def system(path, fmus, components, wires, body=None, typed=False):
+    """An .ssp of the components and wires; body: (text, replacement) applied to the SSD first. The Integer
+    and Boolean connectors are untyped, or with typed typed as ssc:Integer and ssc:Boolean."""
     text = ssd(components, wires, 0.0, STEPS * H, H)
     for name in UNTYPED:
-        text = re.sub(rf'(<ssd:Connector name="{name}" kind="\w+">)<ssc:Real/>', r"\1", text)
+        kind = f"<ssc:{TYPED[name]}/>" if typed else ""
+        text = re.sub(rf'(<ssd:Connector name="{name}" kind="\w+">)<ssc:Real/>', rf"\1{kind}", text)
     if body is not None:
         assert body[0] in text
         text = text.replace(*body)
@@ -206,25 +208,8 @@ def test_connections_ssp_does_not_allow_or_the_master_does_not_support_are_refus
     assert message in str(error.value) and "\n" not in str(error.value)
 
 
-def typed(path, fmus, wires, body=None):
-    """The system with its Integer and Boolean connectors typed in the SSD (ssc:Integer, ssc:Boolean)."""
-    system(path, fmus, [COUNTER, RECEIVER], wires)
-    with zipfile.ZipFile(path) as archive:
-        text = archive.read("SystemStructure.ssd").decode()
-    for name, kind in TYPED.items():
-        text = re.sub(rf'(<ssd:Connector name="{name}" kind="\w+">)(</ssd:Connector>)', rf"\1<ssc:{kind}/>\2", text)
-    if body is not None:
-        assert body[0] in text
-        text = text.replace(*body)
-    with zipfile.ZipFile(path, "w") as archive:
-        archive.writestr("SystemStructure.ssd", text)
-        for name, fmu in fmus.items():
-            archive.write(fmu, f"resources/{name}.fmu")
-    return path
-
-
 def test_typed_integer_and_boolean_connectors_pass_the_same_values(fmus, tmp_path):
-    path = typed(tmp_path / "typed.ssp", fmus, WIRES)
+    path = system(tmp_path / "typed.ssp", fmus, [COUNTER, RECEIVER], WIRES, typed=True)
     with zipfile.ZipFile(path) as archive:
         assert b'<ssc:Integer/>' in archive.read("SystemStructure.ssd")
     result = simulate(path)
@@ -240,5 +225,5 @@ def test_typed_integer_and_boolean_connectors_pass_the_same_values(fmus, tmp_pat
 ])
 def test_typed_connectors_the_reader_refuses(fmus, tmp_path, wires, body, message):
     with pytest.raises(SspError) as error:
-        simulate(typed(tmp_path / "wrong-typed.ssp", fmus, wires, body))
+        simulate(system(tmp_path / "wrong-typed.ssp", fmus, [COUNTER, RECEIVER], wires, body, typed=True))
     assert message in str(error.value) and "\n" not in str(error.value)
