@@ -14,9 +14,9 @@ ssc:LinearTransformation. Their values are not recorded (the results stay Real).
 import ctypes
 import math
 
+from auv_cosim.master.stepping import reads_current_row
 from auv_cosim.ssp.reader import SspError
 
-COUPLINGS = ("gauss-seidel", "jacobi")
 DISCRETE_TYPES = ("Integer", "Boolean")  # connected through fmi2Get/SetInteger and fmi2Get/SetBoolean
 MAX_STEPS = 10**9  # a longer grid is almost surely a unit mistake in the stop time or the step
 
@@ -136,7 +136,7 @@ class Plan:
 
     def reads_current_row(self, source, target):
         """True when target, stepped after source in Gauss-Seidel, sees source's new outputs."""
-        return self.coupling == "gauss-seidel" and source < target
+        return reads_current_row(self.coupling, source, target)
 
 
 def _connection_type(connection, start, end):

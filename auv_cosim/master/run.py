@@ -68,10 +68,10 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
-from auv_cosim.master.plan import COUPLINGS, Plan, column_name, grid, outputs_wanted
+from auv_cosim.master.plan import Plan, column_name, grid, outputs_wanted
 from auv_cosim.master.recorders import CsvRecorder, TableRecorder, check_output
 from auv_cosim.master.slaves import Log, Slave
-from auv_cosim.master.stepping import CHUNK, step_chunks
+from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
 from auv_cosim.stop_signals import StopRequests
 from auv_cosim.ssp.archive import extract_fmu, open_archive
 from auv_cosim.ssp.reader import SspError, read_ssp

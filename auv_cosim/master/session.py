@@ -25,10 +25,11 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from auv_cosim.master.plan import COUPLINGS, grid
+from auv_cosim.master.plan import grid
 from auv_cosim.master.recorders import TableRecorder
 from auv_cosim.master.run import _extract, load_slaves, run_slaves, set_up
 from auv_cosim.master.slaves import Log
+from auv_cosim.master.stepping import COUPLINGS
 from auv_cosim.ssp.reader import Parameter, SspError, read_ssp
 
 SSV_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",

@@ -26,6 +26,12 @@ from collections import namedtuple
 from pathlib import Path
 
 CHUNK = 2000  # steps per buffer fill: recorders and the progress bar are fed once a chunk
+COUPLINGS = ("gauss-seidel", "jacobi")  # the coupling of the components over a step (auv_cosim.master.run)
+
+
+def reads_current_row(coupling, source, target):
+    """True when component target, stepped after source in Gauss-Seidel, sees source's new outputs."""
+    return coupling == "gauss-seidel" and source < target
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2GetInteger",
          "fmi2GetBoolean")  # the failing call's number in a stepper's failure (master_loop.c)
 

@@ -29,7 +29,8 @@ import numpy as np
 
 from auv_cosim import registry
 from auv_cosim.master import resolve_system
-from auv_cosim.master.plan import COUPLINGS, grid
+from auv_cosim.master.plan import grid
+from auv_cosim.master.stepping import COUPLINGS
 from auv_cosim.ssp.archive import open_archive, read_xml
 from auv_cosim.ssp.reader import SspError, read_ssp
 

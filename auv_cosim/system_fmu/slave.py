@@ -23,7 +23,8 @@ from pythonfmu.enums import Fmi2Status
 from auv_cosim.fmi import fmu_state
 from auv_cosim.fmi.calling_sequence import STATE_REPORT_CATEGORY
 from auv_cosim.fmi.slave import UnitReal
-from auv_cosim.system_fmu.system import COUPLINGS, InnerFailure, System
+from auv_cosim.master.stepping import COUPLINGS
+from auv_cosim.system_fmu.system import InnerFailure, System
 
 CONFIG = "system.json"  # in the FMU's resources, written by auv_cosim.build.system_fmus
 STATE_HEADER = b"auv-cosim system FMU state 1 sha256:"  # then 64 hex digits of the JSON's digest, a newline, JSON

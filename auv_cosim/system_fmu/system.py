@@ -19,10 +19,9 @@ import base64
 import ctypes
 from pathlib import Path
 
-from auv_cosim.master.stepping import CHUNK, c_stepper, load_loop, python_stepper
+from auv_cosim.master.stepping import CHUNK, c_stepper, load_loop, python_stepper, reads_current_row
 from auv_cosim.system_fmu.fmi2 import STATUS, FmiCallError, Instance, Library, Messages, platform_folder
 
-COUPLINGS = ("gauss-seidel", "jacobi")  # as auv_cosim.master.plan
 SUPPORT_LIBRARY = "system_support-{platform}.so"  # master_loop.c and format_logger.c, compiled by the build
 _LIBRARIES = {}  # FMU folder -> Library: an FMU's library is loaded once per process and never unloaded
 
@@ -40,8 +39,7 @@ class Wiring:
         self.coupling = coupling
 
     def reads_current_row(self, source, target):
-        """True when target, stepped after source in Gauss-Seidel, sees source's new outputs."""
-        return self.coupling == "gauss-seidel" and source < target
+        return reads_current_row(self.coupling, source, target)
 
 
 def support_library(resources):
