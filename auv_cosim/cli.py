@@ -45,9 +45,9 @@ def _count(text):
 
 
 def _build(args):
-    from auv_cosim.build.fmus import build_all
-    from auv_cosim.build.native import build_native
-    from auv_cosim.build.system_fmus import build_system_fmus
+    from auv_cosim.builder.fmus import build_all
+    from auv_cosim.builder.native import build_native
+    from auv_cosim.builder.system_fmus import build_system_fmus
     from auv_cosim.ssp.writer import write_archives
 
     for path in build_all(args.out):
@@ -63,10 +63,13 @@ def _build(args):
 
 
 def _list(args):
+    from auv_cosim.ssp.scenarios import SYSTEMS
     from auv_cosim.ssp.writer import list_systems
 
     for name, text in list_systems():
         print(f"{name:28s} {text}")
+    for problem in SYSTEMS.problems.values():  # systems a bad table entry leaves out, one line each
+        print(f"auv-cosim list: left out {problem}", file=sys.stderr)
 
 
 def _run(args):
@@ -197,7 +200,7 @@ def _design_parser(commands):
     source = design.add_mutually_exclusive_group()
     source.add_argument("--disturbance", type=_number, help="bound on the current |d| [rad of fin]")
     source.add_argument("--current", help="a current profile of the OceanCurrent FMU (a paper profile of "
-                                          "auv_cosim.plant_fmu.current.PROFILES, or none), scaled by --current-scale")
+                                          "auv_cosim.plant_fmu.ocean_current.model.PROFILES, or none), scaled by --current-scale")
     design.add_argument("--poles", type=_pole, nargs=2, metavar="POLE",
                         help="the two sliding poles [rad/s] instead of the bandwidth rule, e.g. --poles -0.5 -0.5, "
                              "'(-0.5+0.2j)' '(-0.5-0.2j)' or '(-1e-3)' (in brackets when not a plain number)")
@@ -263,10 +266,10 @@ def _handle(commands, args):
     """Run the command; its exit code, with one line on stderr for any failure."""
     from auv_cosim.design.errors import DesignError
     from auv_cosim.master import UnknownSystem
-    from auv_cosim.ssp.reader import SspError
+    from auv_cosim.ssp_format.reader import SspError
 
     if getattr(args, "native", False):
-        args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.build.native)
+        args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.builder.native)
     try:
         args.handler(args)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are

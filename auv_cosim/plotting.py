@@ -18,8 +18,8 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from auv_cosim.ssp.archive import SspError, checked_entries, fmu_model_description, open_archive, read_xml
-from auv_cosim.ssp.reader import NS, SSD_NAME
+from auv_cosim.ssp_format.archive import SspError, checked_entries, fmu_model_description, open_archive, read_xml
+from auv_cosim.ssp_format.reader import NS, SSD_NAME
 from auv_cosim.ssp.scenarios import PLOT_FORMAT, REFERENCE, SIGNAL
 from auv_cosim.ssp.writer import PLOT_NAME
 

@@ -1,10 +1,10 @@
 """Every FMU of the project, found from its description: the one list the build, the SSD writer, the docs, the
 monolithic reference and the tests read.
 
-An FMU is one module ``<name>_slave.py`` in plant_fmu/ or controller_fmu/ that defines
-its FmuDescription (auv_cosim.fmi.description) and its slave class
-``class <Name>(ModelSlave): fmu = <description>``. Adding a module of that form adds
-the FMU everywhere; nothing else lists FMUs. A module of that form outside these
+An FMU is one folder of plant_fmu/ or controller_fmu/ (``common/`` holds shared pieces, no FMU) whose
+``fmu.py`` defines its FmuDescription (auv_cosim.fmi.description) and its slave class
+``class <Name>(ModelSlave): fmu = <description>``, beside ``model.py`` (the model or law) and ``model.c``
+(its C twin). Adding a folder of that form adds the FMU everywhere; nothing else lists FMUs. A module of that form outside these
 packages (a user's own controller, say) joins with add_slave_module(name).
 """
 import functools
@@ -36,14 +36,20 @@ def fmus():
     return found
 
 
-def _project_slave_modules():
-    """The names of the *_slave modules of FMU_PACKAGES, each package in module order."""
+def component_packages():
+    """The names of the component folders of FMU_PACKAGES (every subpackage but ``common``), each package in
+    folder order."""
     names = []
     for package_name in FMU_PACKAGES:
         package = importlib.import_module(package_name)
         names += [f"{package_name}.{m.name}" for m in sorted(pkgutil.iter_modules(package.__path__),
-                                                              key=lambda m: m.name) if m.name.endswith("_slave")]
+                                                              key=lambda m: m.name) if m.ispkg and m.name != "common"]
     return names
+
+
+def _project_slave_modules():
+    """The names of the ``fmu`` modules of the component folders."""
+    return [f"{package}.fmu" for package in component_packages()]
 
 
 def add_slave_module(module_name):

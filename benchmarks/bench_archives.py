@@ -22,9 +22,9 @@ import time
 import zipfile
 from pathlib import Path
 
-from auv_cosim.ssp import archive as archive_module
-from auv_cosim.ssp.archive import SspError, extract_fmu, open_archive
-from auv_cosim.ssp.reader import read_ssp
+from auv_cosim.ssp_format import archive as archive_module
+from auv_cosim.ssp_format.archive import SspError, extract_fmu, open_archive
+from auv_cosim.ssp_format.reader import read_ssp
 
 MiB = 2**20
 ROOT_OPEN = ('<?xml version="1.0" encoding="UTF-8"?><ssd:SystemStructureDescription '

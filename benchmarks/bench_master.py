@@ -74,7 +74,7 @@ def _run_floor(path, stop, step):
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from auv_cosim.ssp.reader import read_ssp
+    from auv_cosim.ssp_format.reader import read_ssp
 
     structure = read_ssp(path)
     steps = round(stop / step)
@@ -187,7 +187,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     seconds = args.seconds or [DEFAULT_SYSTEMS.get(name, 2.0) for name in args.systems]
     sys.path.insert(0, str(ROOT))
-    from auv_cosim.ssp.reader import read_ssp
+    from auv_cosim.ssp_format.reader import read_ssp
 
     for name, horizon in zip(args.systems, seconds):
         path = args.fmus / f"{name}.ssp"

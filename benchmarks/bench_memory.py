@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from auv_cosim.master import simulate, simulate_to_csv
 mode, system, steps, fmus, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4], sys.argv[5]
-from auv_cosim.ssp.reader import read_ssp
+from auv_cosim.ssp_format.reader import read_ssp
 h = read_ssp(Path(fmus) / f"{system}.ssp").step_size
 if mode == "csv":
     rows = simulate_to_csv(system, out, stop_time=steps * h, fmus_dir=fmus)[0]

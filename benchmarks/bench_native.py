@@ -4,7 +4,7 @@ by side in one run, and the native floor.
     python benchmarks/bench_native.py [--fmus DIR] [--native DIR] [--systems NAME ...] [--steps N]
                                       [--native-steps N] [--repeats R]
 
-Both variants of a system are the same archive (auv_cosim.build.native.build_native: the same SSD, the FMU
+Both variants of a system are the same archive (auv_cosim.builder.native.build_native: the same SSD, the FMU
 files replaced), run by auv_cosim.master.simulate, one child process per system and variant, which runs it
 once to warm up and then --repeats times over T/5 and over T, alternately; the cost per step is
 (wall(T) - wall(T/5)) / (steps(T) - steps(T/5)) with each wall the fastest of its runs, which removes
@@ -140,7 +140,7 @@ def floor(program, ssp, steps, step, folder):
     """{component: (us per set+doStep+get, us per doStep)} of the native FMUs of ssp in the C loop."""
     from fmpy import read_model_description
 
-    from auv_cosim.ssp.reader import read_ssp
+    from auv_cosim.ssp_format.reader import read_ssp
 
     structure = read_ssp(ssp)
     costs = {}
@@ -181,7 +181,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     native_dir = args.native or args.fmus / "native"
     systems = args.systems
-    from auv_cosim.ssp.reader import read_ssp
+    from auv_cosim.ssp_format.reader import read_ssp
 
     with tempfile.TemporaryDirectory() as folder:
         program = compile_loop(folder)

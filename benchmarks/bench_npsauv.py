@@ -80,8 +80,8 @@ def fmu_cost(path, connected, steps):
 
 
 def npsauv_system(system):
-    """The auv system with NpsAuv as its plant, wired as the design note and npsauv_slave.PLANE_OUTPUTS say."""
-    from auv_cosim.plant_fmu.npsauv_slave import PLANE_OUTPUTS
+    """The auv system with NpsAuv as its plant, wired as the design note and plant_fmu/npsauv/fmu.py PLANE_OUTPUTS say."""
+    from auv_cosim.plant_fmu.npsauv.fmu import PLANE_OUTPUTS
     from auv_cosim.ssp.scenarios import Component
 
     components = tuple(Component("plant", "NpsAuv", (("fin_saturation", True),)) if c.name == "plant" else c
@@ -121,7 +121,7 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3, help="measurements per case; the fastest counts")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
-    from auv_cosim.build.fmus import build_all
+    from auv_cosim.builder.fmus import build_all
     from auv_cosim.ssp.scenarios import SYSTEMS
     from auv_cosim.ssp.writer import write_archive
 

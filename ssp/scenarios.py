@@ -1,7 +1,7 @@
 """Every co-simulated system, in one table: the single source of truth of their numbers.
 
 A system is named ``<plant>-<current>-<controller>``. The paper's numbers come from
-auv_cosim.controller_fmu.paper_gains, auv_cosim.plant_fmu.nps_auv2, .third_order, .auv and .current; the
+auv_cosim.vehicle.paper_gains, auv_cosim.vehicle.nps_auv2, .third_order, .auv and .current; the
 .ssd files under ssp/systems/ and in the .ssp archives are generated from this table
 by auv_cosim.ssp.writer (and a test checks the committed ones against it).
 
@@ -27,21 +27,24 @@ Why one file of about 620 lines: the scenarios are one table, the single place e
 system comes from; its blocks (the paper's systems, -fins, npsauv) share the Component, System and
 controller entries defined here.
 """
+import functools
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from pathlib import Path
 
 from lxml import etree
 
-from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu import nps_auv2, third_order
-from auv_cosim.plant_fmu.current import PROFILES
-from auv_cosim.plant_fmu.auv import diving_matrices, steering_matrices
-from auv_cosim.plant_fmu.auv_plant_slave import FIN_RATE_LIMIT, FIN_TIME_CONSTANT
-from auv_cosim.ssp.archive import SAFE_XML
-from auv_cosim.ssp.reader import parameter_values as read_parameter_values
+from auv_cosim.vehicle import paper_gains as paper
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.plant_fmu.third_order_plant import model as third_order
+from auv_cosim.plant_fmu.ocean_current.model import PROFILES
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+from auv_cosim.vehicle.nps_auv2 import FIN_RATE_LIMIT, FIN_TIME_CONSTANT
+from auv_cosim.ssp_format.archive import SAFE_XML
+from auv_cosim.ssp_format.reader import parameter_values as read_parameter_values
 
 # Section 6: "20 % uncertainty in hydrodynamic parameters", applied to the plant
 # only (every coefficient scaled by 1 + p; the controllers keep the nominal model).
@@ -87,12 +90,16 @@ class ControllerEntry:
 
     parameters(family, plane) -> ((name, value), ...) in binding order; family is "benchmark" or "auv",
     plane one of nominal_plane's. families: the plant families that get a system with this controller.
+    design: the design hook, opt-in: the group of the committed plane designs (ssp/designs/*.ssv, written by
+    auv_cosim.ssp.fin_designs from auv_cosim.design.parameter_set.DESIGN_GROUPS) whose parameters the controller
+    takes in the -fins and npsauv systems; None (the default) gives it no such systems.
     """
 
     fmu: str
     title: str
     parameters: object
     families: tuple = ("benchmark", "auv")
+    design: str | None = None
 
 
 def _smc_parameters(controller):
@@ -116,15 +123,15 @@ def _lqi_parameters(family, plane):
 
 # The controllers of the table, one entry each; a system is made for every family an entry names.
 CONTROLLERS = {
-    "signdo": ControllerEntry("SignDoSmc", "signDO-SMC (21)", _smc_parameters("signdo")),
-    "ude": ControllerEntry("UdeSmc", "UDE-SMC (26)", _smc_parameters("ude")),
-    "sta": ControllerEntry("StaSmc", "STA-SMC (31)", _smc_parameters("sta")),
-    "lqi": ControllerEntry("LqiController", "LQI (linear baseline)", _lqi_parameters, ("auv",)),
+    "signdo": ControllerEntry("SignDoSmc", "signDO-SMC (21)", _smc_parameters("signdo"), design="signdo"),
+    "ude": ControllerEntry("UdeSmc", "UDE-SMC (26)", _smc_parameters("ude"), design="ude"),
+    "sta": ControllerEntry("StaSmc", "STA-SMC (31)", _smc_parameters("sta"), design="sta"),
+    "lqi": ControllerEntry("LqiController", "LQI (linear baseline)", _lqi_parameters, ("auv",), design="lqi"),
 }
 CONTROLLER_FMUS = {key: entry.fmu for key, entry in CONTROLLERS.items()}
 CONTROLLER_TITLES = {key: entry.title for key, entry in CONTROLLERS.items()}
 
-# Current profile names of the OceanCurrent FMU (auv_cosim.plant_fmu.current.PROFILES), per system tag.
+# Current profile names of the OceanCurrent FMU (auv_cosim.plant_fmu.ocean_current.model.PROFILES), per system tag.
 BENCHMARK_CURRENTS = {"slow": ("slow", "slow disturbance"), "fast": ("benchmark_fast", "fast disturbance")}
 AUV_CURRENTS = {"slow": ("slow", "slow current (49)"),
                 "fast1": ("fast1", "fast current (50)"),
@@ -354,7 +361,7 @@ def swap_controller(system, component, controller):
     binds on the component's plane.
 
     The component keeps its name and its connections (all controller FMUs share the plane interface of
-    auv_cosim.controller_fmu.controller); nothing else changes but the system's name (and so its
+    auv_cosim.controller_fmu.common.controller); nothing else changes but the system's name (and so its
     description). The name becomes ``<plant>-<current>-<controller>``, or ``-mixed`` when the controllers
     differ.
     """
@@ -366,6 +373,25 @@ def swap_controller(system, component, controller):
     controllers = [c.controller for c in components if c.controller is not None]
     tag = controllers[0] if len(set(controllers)) == 1 else "mixed"
     return replace(system, name=f"{system.family}-{system.current}-{tag}", components=components)
+
+
+def bind_design(system, path, name):
+    """The system renamed name, with a design's parameter set (auv_cosim.design.parameter_set) bound: each
+    controller component on the set's plane gets the group its controller's design hook names, the Reference
+    the set's reference group. DesignError if the set designs none of the system's controllers."""
+    from auv_cosim.design.errors import DesignError
+    from auv_cosim.design.parameter_set import REFERENCE_GROUP, read_parameter_set
+
+    plane, groups = read_parameter_set(path)
+    overrides = {c.name: groups[CONTROLLERS[c.controller].design] for c in system.components
+                 if c.controller is not None and CONTROLLERS[c.controller].design in groups and c.plane == plane}
+    if not overrides:
+        raise DesignError(f"system {system.name!r} has no controller on the {plane!r} plane that the set {path} "
+                          f"designs (groups: {', '.join(groups)})")
+    reference = [c.name for c in system.components if c.fmu == "Reference"]
+    if REFERENCE_GROUP in groups and reference:
+        overrides[reference[0]] = groups[REFERENCE_GROUP]
+    return with_parameters(system, overrides, name)
 
 
 def with_parameters(system, overrides, name):
@@ -426,6 +452,24 @@ def fins_design_path(current, plane, suffix):
     return FINS_DESIGNS / f"fins-{current}-{plane}{suffix}"
 
 
+def designed_controllers():
+    """The keys of CONTROLLERS that name a design hook, in table order: the controllers of the -fins and npsauv
+    systems."""
+    return [key for key, entry in CONTROLLERS.items() if entry.design is not None]
+
+
+def design_group(groups, current, plane, controller):
+    """The parameters the controller's design hook names in a committed design; a group the design does not hold
+    is refused by name, with the command that writes it."""
+    group = CONTROLLERS[controller].design
+    if group not in groups:
+        raise TableError(f"controller {controller!r} takes the design group {group!r}, which "
+                         f"{fins_design_path(current, plane, '.ssv')} does not hold (groups: {', '.join(groups)}): "
+                         f"add it to auv_cosim.design.parameter_set.DESIGN_GROUPS and write the designs with "
+                         "python -m auv_cosim.ssp.fin_designs")
+    return groups[group]
+
+
 def _fins_groups(current, plane):
     """{group: {variable: value}} of a committed design's .ssv (format: auv_cosim.design.parameter_set)."""
     path = fins_design_path(current, plane, ".ssv")
@@ -477,7 +521,8 @@ def _fins(current, controller):
             (("profile", "sine"), ("bias", bias), ("amplitude", amplitude), ("omega", omega), ("phase", phase))}
     overrides = {"plant": dict(FINS_ACTUATOR) | surfaces, "current": sine,
                  "reference": groups["diving"]["reference"],
-                 "steering": groups["steering"][controller] | options, "diving": groups["diving"][controller] | options}
+                 "steering": design_group(groups["steering"], current, "steering", controller) | options,
+                 "diving": design_group(groups["diving"], current, "diving", controller) | options}
     system = with_parameters(_auv(current, controller), overrides, f"auv-{current}-{controller}-fins")
     return replace(system, summary=_fins_summary(current, controller))
 
@@ -489,13 +534,13 @@ def _fins_table():
         warnings.warn(f"the -fins systems are left out: their designs are missing from {FINS_DESIGNS}; write them "
                       "with python -m auv_cosim.ssp.fin_designs")
         return []
-    return [_fins(current, key) for current in AUV_CURRENTS for key, entry in CONTROLLERS.items()
-            if "auv" in entry.families]
+    return [(f"auv-{current}-{key}-fins", functools.partial(_fins, current, key)) for current in AUV_CURRENTS
+            for key in designed_controllers() if "auv" in CONTROLLERS[key].families]
 
 
 # --- beside the paper: the npsauv systems, the linear designs on the nonlinear 6-DOF vehicle ---------------------
 # npsauv-<current>-<controller>: the -fins controllers (the same designs of ssp/designs/, the same options) flying
-# the nonlinear NpsAuv (plant_fmu/npsauv.py) through water that moves: no model uncertainty is added, the
+# the nonlinear NpsAuv (plant_fmu/npsauv/model.py) through water that moves: no model uncertainty is added, the
 # 6-DOF vehicle itself is what the 3-state planes leave out (heave, roll, surge, the couplings). The propeller
 # holds the trim shaft speed (NpsAuv's default n, 152.4 rad/s): there is no surge loop.
 NPSAUV_EXPERIMENT = (0.0, 100.0, 1e-3)  # (start, stop, step) [s]: the -fins systems' horizon and step
@@ -536,7 +581,7 @@ NPSAUV_CURRENTS = {
                            "fast1"),
 }
 # The systems' controllers: the -fins table's, and UDE steering with STA diving as in auv-fast2-mixed.
-NPSAUV_CONTROLLERS = {key: (key, key) for key, entry in CONTROLLERS.items() if "auv" in entry.families}
+NPSAUV_CONTROLLERS = {key: (key, key) for key in designed_controllers() if "auv" in CONTROLLERS[key].families}
 NPSAUV_CONTROLLERS["mixed"] = ("ude", "sta")
 
 NPSAUV_PLOT_PANELS = (  # left column the steering plane, right column the diving plane
@@ -575,7 +620,7 @@ def _npsauv(current, controller):
     Reference, whose depth is the diving design's 'steps_limited' one as in the -fins systems; the fins go to
     delta_r and delta_s, the current's Vc, beta_c, wc to the plant.
     """
-    from auv_cosim.plant_fmu.npsauv_slave import PLANE_OUTPUTS
+    from auv_cosim.plant_fmu.npsauv.fmu import PLANE_OUTPUTS
 
     entry = NPSAUV_CURRENTS[current]
     groups = {plane: _fins_groups(entry.design, plane) for plane in ("steering", "diving")}
@@ -585,7 +630,7 @@ def _npsauv(current, controller):
     connections = []
     for plane, fin, reference_states in (("steering", "delta_r", STEERING_STATES), ("diving", "delta_s", DIVING_STATES)):
         key = controllers[plane]
-        bound = groups[plane][key] | dict(FINS_CONTROLLER_OPTIONS.get(key, ()))
+        bound = design_group(groups[plane], entry.design, plane, key) | dict(FINS_CONTROLLER_OPTIONS.get(key, ()))
         components.append(Component(plane, CONTROLLERS[key].fmu, tuple(bound.items()), key, plane))
         for i, (state, reference) in enumerate(zip(PLANE_OUTPUTS[plane], reference_states), start=1):
             connections += [("plant", state, plane, f"x{i}"), ("reference", f"{reference}_r", plane, f"x_r{i}"),
@@ -602,22 +647,71 @@ def _npsauv_table():
     if not all(fins_design_path(c.design, p, ".ssv").is_file() for c in NPSAUV_CURRENTS.values()
                for p in ("steering", "diving")):
         return []
-    return [_npsauv(current, controller) for current in NPSAUV_CURRENTS for controller in NPSAUV_CONTROLLERS]
+    return [(f"npsauv-{current}-{controller}", functools.partial(_npsauv, current, controller))
+            for current in NPSAUV_CURRENTS for controller in NPSAUV_CONTROLLERS]
 
 
-def _table():
-    systems = [_benchmark(current, key) for current in BENCHMARK_CURRENTS for key, entry in CONTROLLERS.items()
-               if "benchmark" in entry.families]
-    systems += [_auv(current, key) for current in AUV_CURRENTS for key, entry in CONTROLLERS.items()
-                if "auv" in entry.families]
+class TableError(ValueError):
+    """A system of the table that cannot be built from its entries; the message names the entry and the fix."""
+
+
+def _builders():
+    """[(system name, build)] of every system of the table, in table order, each built only when asked for."""
+    builders = [(f"benchmark-{current}-{key}", functools.partial(_benchmark, current, key))
+                for current in BENCHMARK_CURRENTS for key, entry in CONTROLLERS.items() if "benchmark" in entry.families]
+    builders += [(f"auv-{current}-{key}", functools.partial(_auv, current, key))
+                 for current in AUV_CURRENTS for key, entry in CONTROLLERS.items() if "auv" in entry.families]
     # The mixed case: STA-SMC on the diving plane, UDE-SMC on steering, under the fastest current.
-    systems.append(swap_controller(_auv("fast2", "sta"), "steering", "ude"))
-    systems += _fins_table()
-    systems += _npsauv_table()
-    table = {system.name: system for system in systems}
-    if len(table) != len(systems):
-        raise RuntimeError("two systems in the table share a name")
-    return table
+    builders.append(("auv-fast2-mixed", lambda: swap_controller(_auv("fast2", "sta"), "steering", "ude")))
+    builders += _fins_table()
+    builders += _npsauv_table()
+    return builders
 
 
-SYSTEMS = _table()
+class SystemTable(Mapping):
+    """{system name: System} of the scenario table, built on first use. A system whose entry cannot be built
+    (a controller entry whose parameters fail, a design group that is missing) is left out of the mapping and
+    its error kept in ``problems`` ({name: message}), so that one bad entry breaks only its own systems:
+    asking for one raises TableError with its message, listing the others works."""
+
+    def __init__(self):
+        self._systems = None
+        self._problems = {}
+
+    @property
+    def problems(self):
+        """{system name: message} of the systems left out (the table is built first)."""
+        self._table()
+        return self._problems
+
+    def _table(self):
+        if self._systems is None:
+            systems, problems = {}, {}
+            for name, build in _builders():
+                if name in systems or name in problems:
+                    raise RuntimeError(f"two systems in the table are named {name!r}")
+                try:
+                    system = build()
+                except (TableError, ValueError, KeyError, TypeError) as error:
+                    problems[name] = f"system {name}: {error}"
+                    continue
+                if system.name != name:
+                    raise RuntimeError(f"the table's builder of {name!r} made a system named {system.name!r}")
+                systems[name] = system
+            self._systems, self._problems = systems, problems
+        return self._systems
+
+    def __getitem__(self, name):
+        table = self._table()
+        if name not in table and name in self._problems:
+            raise TableError(self._problems[name])
+        return table[name]
+
+    def __iter__(self):
+        return iter(self._table())
+
+    def __len__(self):
+        return len(self._table())
+
+
+SYSTEMS = SystemTable()

@@ -22,7 +22,7 @@ libcosim and Ecos; see their readers' behaviour below):
   (dimensionless, "1") variable to a variable with a dimension: the generic connector
   then says the unit of the other end (a controller's x1 on the diving plane is rad/s,
   its u rad; the benchmark plant's d is the current's rad), which the reader's unit
-  check accepts without conversion (auv_cosim.ssp.units). The units used are defined
+  check accepts without conversion (auv_cosim.ssp_format.units). The units used are defined
   once in ``ssd:Units``.
 - Parameters are bound per Component by ONE ParameterBinding holding an inline
   ``ssv:ParameterSet`` named :data:`PARAMETER_SET`. Inline rather than a .ssv
@@ -82,9 +82,9 @@ from fmpy import read_model_description
 from lxml import etree
 
 from auv_cosim import registry
-from auv_cosim.build import fmus as fmu_build
+from auv_cosim.builder import fmus as fmu_build
 from auv_cosim.ssp.scenarios import SYSTEMS
-from auv_cosim.ssp.reader import NS, OSP_ANNOTATION, SSD_NAME
+from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, SSD_NAME
 
 NAMESPACES = {**NS, "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
 PARAMETER_SET = "default"

@@ -1,7 +1,7 @@
 """Shared fixtures: the FMUs and system archives are built once per test session."""
 import pytest
 
-from auv_cosim.build.fmus import build_all
+from auv_cosim.builder.fmus import build_all
 from auv_cosim.ssp.writer import write_archives
 
 

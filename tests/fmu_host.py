@@ -265,7 +265,7 @@ def _serve_system(request):
     import numpy as np
 
     from auv_cosim.master import CosimError, simulate
-    from auv_cosim.ssp.reader import SspError
+    from auv_cosim.ssp_format.reader import SspError
 
     try:
         table = simulate(request["system"], stop_time=request.get("stop_time"))

@@ -8,7 +8,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from auv_cosim.build.native import build_native
+from auv_cosim.builder.native import build_native
 from auv_cosim.master.slaves import Log
 
 FMI_ERROR = 3

@@ -1,4 +1,4 @@
-"""The fin actuator (plant_fmu/actuator.py) against its closed forms, an ODE solution of the plane with
+"""The fin actuator (plant_fmu/common/fin_actuator.py) against its closed forms, an ODE solution of the plane with
 the servo, and the AuvPlant FMU; with the actuator off, the plant is today's (the command as is)."""
 import json
 import math
@@ -8,11 +8,11 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.integrate import quad, solve_ivp
 
-from auv_cosim.controller_fmu.paper_gains import SURFACE_Y
-from auv_cosim.plant_fmu.actuator import FinActuator
-from auv_cosim.plant_fmu.auv import auv_planes
-from auv_cosim.plant_fmu.auv_plant_slave import FMU
-from auv_cosim.plant_fmu.linear3 import LinearPlant3
+from auv_cosim.vehicle.paper_gains import SURFACE_Y
+from auv_cosim.plant_fmu.common.fin_actuator import FinActuator
+from auv_cosim.plant_fmu.auv_plant.model import auv_planes
+from auv_cosim.plant_fmu.auv_plant.fmu import FMU
+from auv_cosim.plant_fmu.common.linear3 import LinearPlant3
 from tests.fmu_runner import FmuInstance
 
 L, R, T = 0.349, 0.52, 0.1  # rad, rad/s, s: the AuvPlant defaults

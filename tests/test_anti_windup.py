@@ -1,14 +1,16 @@
-"""Conditional integration of the observers' integrators behind the output limit (laws.py, anti_windup):
+"""Conditional integration of the observers' integrators behind the output limit (controller_fmu/common/sliding_mode.py, anti_windup):
 it freezes exactly in the two windup cases, and on a fin-limited depth step it prevents the windup that
 otherwise makes the UDE overshoot without end and the STA overshoot and recover late."""
 import math
 
 import pytest
 
-from auv_cosim.controller_fmu.laws import SlidingModeController, Sta, Ude
-from auv_cosim.controller_fmu.ude_smc_slave import FMU as UDE_FMU
-from auv_cosim.plant_fmu.auv import diving_matrices
-from auv_cosim.plant_fmu.linear3 import LinearPlant3
+from auv_cosim.controller_fmu.common.sliding_mode import SlidingModeController
+from auv_cosim.controller_fmu.sta_smc.model import Sta
+from auv_cosim.controller_fmu.ude_smc.model import Ude
+from auv_cosim.controller_fmu.ude_smc.fmu import FMU as UDE_FMU
+from auv_cosim.vehicle.planes import diving_matrices
+from auv_cosim.plant_fmu.common.linear3 import LinearPlant3
 from tests.fmu_runner import FmuInstance
 
 LIMIT = 0.349  # rad, the NPS AUV II fin limit

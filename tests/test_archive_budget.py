@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 
 from auv_cosim import cli
-from auv_cosim.ssp import archive as archive_module
-from auv_cosim.ssp import reader
-from auv_cosim.ssp.archive import (MAX_RATIO, MAX_UNPACKED, RATIO_FROM, ExtractionBudget, budget_of, extract_fmu,
+from auv_cosim.ssp_format import archive as archive_module
+from auv_cosim.ssp_format import reader
+from auv_cosim.ssp_format.archive import (MAX_RATIO, MAX_UNPACKED, RATIO_FROM, ExtractionBudget, budget_of, extract_fmu,
                                    fmu_model_description, open_archive)
-from auv_cosim.ssp.reader import SspError, read_ssp
+from auv_cosim.ssp_format.reader import SspError, read_ssp
 from tests.test_hostile_files import BASE, CENTRAL, FMU, MiB, SSD, refused, rewrite, ssd_text
 
 SMALL_PAYLOAD = 7 * MiB + MiB // 2  # under the 8 MiB from which the declared ratio is checked: each FMU passes

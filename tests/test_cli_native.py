@@ -44,7 +44,7 @@ def test_a_native_system_as_one_fmu_in_fmpy(fmu_dir, tmp_path):
     import fmpy
     import numpy as np
 
-    from auv_cosim.build.system_fmus import build_system_fmus
+    from auv_cosim.builder.system_fmus import build_system_fmus
     from auv_cosim.master import simulate
 
     native = native_folder(fmu_dir)

@@ -13,7 +13,7 @@ from fmpy import read_model_description
 
 from auv_cosim.master import simulate, simulate_to_csv
 from auv_cosim.master.plan import column_name, split_column
-from auv_cosim.ssp.reader import SspError, read_ssp
+from auv_cosim.ssp_format.reader import SspError, read_ssp
 from tests.test_master import build_plain_pythonfmu, ssd
 
 RAMP_SLAVE = '''

@@ -9,9 +9,9 @@ import pytest
 from scipy.linalg import expm
 
 from auv_cosim import registry
-from auv_cosim.build.fmus import build_fmu, compile_shim
+from auv_cosim.builder.fmus import build_fmu, compile_shim
 from auv_cosim.master import simulate
-from auv_cosim.plant_fmu import third_order
+from auv_cosim.plant_fmu.third_order_plant import model as third_order
 from auv_cosim.ssp.scenarios import Component, System
 from auv_cosim.ssp.writer import write_archive
 from auv_cosim.study.monolithic import simulate_monolithic
@@ -21,7 +21,7 @@ from auv_cosim.study.monolithic import simulate_monolithic
 GAINS = (3.0, 6.5, 4.5)
 THROWAWAY = '''
 """A throwaway controller: u = -k . (x - x_r), written against the controller contract only."""
-from auv_cosim.controller_fmu.controller import Controller, plane_inputs
+from auv_cosim.controller_fmu.common.controller import Controller, plane_inputs
 from auv_cosim.fmi.description import FmuDescription, real_input, real_output, real_parameter
 from auv_cosim.fmi.slave import ModelSlave
 
@@ -125,9 +125,9 @@ def test_the_contracts_do_not_assume_sliding_mode_or_a_linear_plant():
     import ast
     import inspect
 
-    from auv_cosim.controller_fmu import controller
+    from auv_cosim.controller_fmu.common import controller
     from auv_cosim.fmi import description, slave
-    from auv_cosim.plant_fmu import plant
+    from auv_cosim.plant_fmu.common import plant
 
     for module in (plant, controller, description, slave):
         tree = ast.parse(inspect.getsource(module))
@@ -139,3 +139,81 @@ def test_the_contracts_do_not_assume_sliding_mode_or_a_linear_plant():
         code = ast.unparse(tree)
         for word in ("sigma", "sliding", "observer", "expm", "zoh", "LinearPlant"):
             assert word not in code, f"{module.__name__} mentions {word!r} in its code"
+
+
+def _throwaway_gains(family, plane):
+    return tuple((f"k{i}", k) for i, k in enumerate(GAINS, start=1))
+
+
+@pytest.fixture
+def table_with_throwaway(throwaway, monkeypatch):
+    """The scenario table with one more CONTROLLERS line for the throwaway controller (default families, no
+    design hook), rebuilt from scratch: what a user adding a controller to the table gets."""
+    from auv_cosim.ssp import scenarios
+
+    entry = scenarios.ControllerEntry("ThrowawayFeedback", "throwaway state feedback", _throwaway_gains)
+    monkeypatch.setitem(scenarios.CONTROLLERS, "throwaway", entry)
+    monkeypatch.setitem(scenarios.CONTROLLER_TITLES, "throwaway", entry.title)
+    table = scenarios.SystemTable()
+    monkeypatch.setattr(scenarios, "SYSTEMS", table)
+    return scenarios, table
+
+
+def test_a_controller_joins_the_table_with_one_line_and_gets_the_default_families_only(table_with_throwaway):
+    scenarios, table = table_with_throwaway
+    mine = sorted(name for name in table if name.endswith("-throwaway"))
+    assert mine == sorted([f"benchmark-{c}-throwaway" for c in scenarios.BENCHMARK_CURRENTS]
+                          + [f"auv-{c}-throwaway" for c in scenarios.AUV_CURRENTS])
+    assert not [name for name in table if "throwaway-fins" in name or name.startswith("npsauv-") and "throwaway"
+                in name]  # no design hook: no -fins or npsauv systems
+    assert table.problems == {}
+    assert len(table) == 46 + len(mine)  # the shipped systems are all still there
+
+
+def test_a_table_controller_runs_on_the_benchmark_as_the_closed_form_says(table_with_throwaway, fmu_dir, tmp_path):
+    """benchmark-slow-throwaway: x_{n+1} = (Phi - Gamma K) x_n + Gamma d_n with d_n = sin(0.2 t_n), the current held
+    over each step (the OceanCurrent's value at the step's start)."""
+    from dataclasses import replace
+
+    scenarios, table = table_with_throwaway
+    built = tmp_path / "fmus"
+    built.mkdir()
+    for fmu in ("ThirdOrderPlant", "OceanCurrent"):
+        (built / f"{fmu}.fmu").write_bytes((fmu_dir / f"{fmu}.fmu").read_bytes())
+    build_fmu("ThrowawayFeedback", built, compile_shim(tmp_path))
+    system = replace(table["benchmark-slow-throwaway"], stop_time=0.5)
+    result = simulate(write_archive(system, built))
+    h, steps = system.step_size, round(system.stop_time / system.step_size)
+    a, b = np.array(third_order.A), np.array(third_order.B)
+    augmented = np.zeros((4, 4))
+    augmented[:3, :3], augmented[:3, 3] = a * h, b * h
+    e = expm(augmented)
+    phi, gamma = e[:3, :3], e[:3, 3]
+    x = [np.array(third_order.X0)]
+    for n in range(steps):
+        x.append((phi - np.outer(gamma, GAINS)) @ x[-1] + gamma * np.sin(0.2 * n * h))
+    states = np.column_stack([result[f"plant.x{i}"] for i in (1, 2, 3)])
+    assert np.max(np.abs(states - np.array(x))) <= 1e-10
+
+
+def test_a_design_hook_naming_a_missing_group_breaks_only_its_own_systems(throwaway, monkeypatch, capsys):
+    from auv_cosim import cli
+    from auv_cosim.ssp import scenarios
+
+    entry = scenarios.ControllerEntry("ThrowawayFeedback", "throwaway", _throwaway_gains, ("auv",), design="mine")
+    monkeypatch.setitem(scenarios.CONTROLLERS, "throwaway", entry)
+    monkeypatch.setitem(scenarios.CONTROLLER_TITLES, "throwaway", entry.title)
+    table = scenarios.SystemTable()
+    monkeypatch.setattr(scenarios, "SYSTEMS", table)
+    broken = sorted(table.problems)
+    assert broken == sorted(f"auv-{c}-throwaway-fins" for c in scenarios.AUV_CURRENTS)
+    for message in table.problems.values():
+        assert "design group 'mine'" in message and "python -m auv_cosim.ssp.fin_designs" in message
+    with pytest.raises(scenarios.TableError, match="design group 'mine'"):
+        table["auv-slow-throwaway-fins"]
+    assert "auv-slow-throwaway" in table and "auv-slow-sta-fins" in table
+    monkeypatch.setattr("auv_cosim.ssp.writer.SYSTEMS", table)
+    assert cli.main(["list"]) in (0, None)
+    out, err = capsys.readouterr()
+    assert "auv-slow-throwaway " in out and "auv-slow-sta-fins" in out
+    assert err.count("auv-cosim list: left out system auv-") == len(broken)

@@ -1,12 +1,12 @@
-"""The OceanCurrent FMU's water velocity (Vc, beta_c, wc; plant_fmu/current.py) against its formulas, its
+"""The OceanCurrent FMU's water velocity (Vc, beta_c, wc; plant_fmu/ocean_current/model.py) against its formulas, its
 seeded processes and the paper's shapes read in m/s; the matched outputs d_y, d_z keep their paper values."""
 import math
 
 import numpy as np
 import pytest
 
-from auv_cosim.plant_fmu.current import GaussMarkov, water_profile
-from auv_cosim.plant_fmu.ocean_current_slave import FMU
+from auv_cosim.plant_fmu.ocean_current.model import GaussMarkov, water_profile
+from auv_cosim.plant_fmu.ocean_current.fmu import FMU
 from tests.fmu_runner import FmuInstance
 
 WATER = ("Vc", "beta_c", "wc")

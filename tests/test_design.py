@@ -12,14 +12,15 @@ from scipy.optimize import brentq
 
 from auv_cosim.cli import main
 from auv_cosim.design.lqi import INTEGRAL_TIME, bryson_weights, lqi_gains
-from auv_cosim.design.parameter_set import bind, read_parameter_set, write_parameter_set
+from auv_cosim.design.parameter_set import read_parameter_set, write_parameter_set
 from auv_cosim.design.rule import plane_design
 from auv_cosim.design.surface import sliding_surface
 from auv_cosim.master import simulate
-from auv_cosim.plant_fmu import nps_auv2
-from auv_cosim.plant_fmu.auv import diving_matrices, steering_matrices, uncertainty_factors
-from auv_cosim.plant_fmu.reference import Signal, diving_reference
-from auv_cosim.ssp.scenarios import SYSTEMS
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+from auv_cosim.plant_fmu.auv_plant.model import uncertainty_factors
+from auv_cosim.plant_fmu.reference.model import Signal, diving_reference
+from auv_cosim.ssp.scenarios import SYSTEMS, bind_design
 from auv_cosim.ssp.writer import write_archive
 
 FIN_LIMIT, FIN_RATE, FIN_LAG = 0.349, 0.52, 0.1  # rad, rad/s, s: the design note's fin
@@ -253,12 +254,12 @@ def test_a_fitting_design_prints_and_writes_a_valid_parameter_set(tmp_path, caps
 def test_the_parameter_set_binds_into_a_system_the_master_runs(designs, fmu_dir, tmp_path):
     d = designs["fitting"]
     path = write_parameter_set(d, tmp_path / "diving.ssv")
-    system = bind(SYSTEMS["auv-slow-sta"], path, "auv-slow-sta-designed")
+    system = bind_design(SYSTEMS["auv-slow-sta"], path, "auv-slow-sta-designed")
     diving = dict(system.component("diving").parameters)
     assert (diving["K3"], diving["K4"], diving["S1"], diving["u_saturation"]) == (d.k3, d.k4, d.smc.surface[0], True)
     assert dict(system.component("steering").parameters) == dict(SYSTEMS["auv-slow-sta"].component("steering")
                                                                  .parameters)  # the other plane is left alone
-    ude = dict(bind(SYSTEMS["auv-slow-ude"], path, "ude-designed").component("diving").parameters)
+    ude = dict(bind_design(SYSTEMS["auv-slow-ude"], path, "ude-designed").component("diving").parameters)
     assert (ude["tau"], ude["K2"]) == (d.smc.tau, d.smc.k2)
     result = simulate(write_archive(system, fmu_dir, tmp_path), stop_time=14.0)
     s = np.array(d.smc.surface)

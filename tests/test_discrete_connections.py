@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import auv_cosim.master.stepping
-from auv_cosim.build.fmus import compile_shim, complete_fmu
+from auv_cosim.builder.fmus import compile_shim, complete_fmu
 from auv_cosim.master import CosimError, simulate
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp_format.reader import SspError
 from tests.test_master import build_plain_pythonfmu, ssd
 
 COUNTER_SLAVE = '''

@@ -12,8 +12,8 @@ import pytest
 
 from auv_cosim.design.parameter_set import read_parameter_set
 from auv_cosim.master import simulate
-from auv_cosim.plant_fmu import nps_auv2
-from auv_cosim.plant_fmu.current import PROFILES
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.plant_fmu.ocean_current.model import PROFILES
 from auv_cosim.ssp.fin_designs import PLANES, write_designs
 from auv_cosim.ssp.scenarios import AUV_CURRENTS, FINS_CURRENT_PEAK, FINS_DESIGNS, SYSTEMS, fins_design_path, \
     with_parameters

@@ -9,10 +9,14 @@ import pytest
 from fmpy.validation import validate_fmu
 from scipy.linalg import expm as scipy_expm
 
-from auv_cosim.controller_fmu.laws import SignDo, SlidingModeController, Sta, Ude
-from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu.auv import auv_planes, diving_matrices, steering_matrices
-from auv_cosim.plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
+from auv_cosim.controller_fmu.sign_do_smc.model import SignDo
+from auv_cosim.controller_fmu.common.sliding_mode import SlidingModeController
+from auv_cosim.controller_fmu.sta_smc.model import Sta
+from auv_cosim.controller_fmu.ude_smc.model import Ude
+from auv_cosim.vehicle import paper_gains as paper
+from auv_cosim.plant_fmu.auv_plant.model import auv_planes
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+from auv_cosim.plant_fmu.reference.model import Signal, SwayDynamics, diving_reference, steering_reference
 from auv_cosim import registry
 from auv_cosim.registry import fmus
 from tests.fmu_runner import FmuInstance
@@ -266,9 +270,9 @@ def test_all_fmus_and_two_instances_run_side_by_side(fmu_dir):
 
 
 def test_variable_reference_is_current():
-    from auv_cosim.build.docs import DOC, fmu_reference
+    from auv_cosim.builder.docs import DOC, fmu_reference
 
-    assert DOC.read_text() == fmu_reference(), "docs/fmus.md is stale: run python -m auv_cosim.build.docs"
+    assert DOC.read_text() == fmu_reference(), "docs/fmus.md is stale: run python -m auv_cosim.builder.docs"
 
 
 def test_outputs_in_initialisation_mode_follow_parameters_and_inputs(fmu_dir):

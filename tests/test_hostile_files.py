@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from auv_cosim.ssp.archive import extract_fmu
-from auv_cosim.ssp.reader import SspError, read_ssp
+from auv_cosim.ssp_format.archive import extract_fmu
+from auv_cosim.ssp_format.reader import SspError, read_ssp
 
 BASE = "benchmark-fast-ude.ssp"
 FMU = "resources/UdeSmc.fmu"

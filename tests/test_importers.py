@@ -22,8 +22,8 @@ from fmpy import extract, read_model_description
 from lxml import etree
 from pythonfmu import FmuBuilder
 
-from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu import third_order
+from auv_cosim.vehicle import paper_gains as paper
+from auv_cosim.plant_fmu.third_order_plant import model as third_order
 from auv_cosim.importers import drivers as importers
 from auv_cosim.master import simulate
 from auv_cosim.ssp.scenarios import OBSERVER_PARAMETERS, plane_parameters

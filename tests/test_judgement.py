@@ -13,9 +13,11 @@ import pytest
 
 from auv_cosim.ssp.scenarios import SYSTEMS, with_parameters
 from auv_cosim.study import metrics
+from auv_cosim.study import run_metrics
 from auv_cosim.study.report import judge, plan
 from auv_cosim.study.report.plan import QUICK, Run
-from auv_cosim.study.report.run import Results, benchmark_metrics, depth_settling, plane_metrics
+from auv_cosim.study.report.run import Results
+from auv_cosim.study.run_metrics import benchmark_metrics, depth_settling, plane_metrics
 
 SAME = lambda run: run  # noqa: E731 - the default setting: every run is itself
 LN50 = math.log(50.0)  # a first-order response enters the 2 % band after tau ln 50
@@ -57,14 +59,14 @@ PAPER_REFERENCE = {
 
 
 def use_reference(monkeypatch, **changes):
-    """Make plan.reference_defaults() return the paper's reference with {signal: {parameter: value}} changed."""
+    """Make run_metrics.reference_defaults() return the paper's reference with {signal: {parameter: value}} changed."""
     reference = {signal: dict(values, **changes.get(signal, {})) for signal, values in PAPER_REFERENCE.items()}
-    monkeypatch.setattr(plan, "reference_defaults", lambda: reference)
+    monkeypatch.setattr(run_metrics, "reference_defaults", lambda: reference)
 
 
 def test_the_reference_fmu_defaults_are_the_papers_reference():
     """The rules below scale tracking errors by these amplitudes: 2 m depth steps, 0.5 rad heading."""
-    defaults = plan.reference_defaults()
+    defaults = run_metrics.reference_defaults()
     for signal, expected in PAPER_REFERENCE.items():
         for key in ("mode", "offset", "amplitude", "start_time", "period", "omega"):
             assert defaults[signal][key] == expected[key], (signal, key)
@@ -297,13 +299,13 @@ def test_contribution_v_is_the_conjunction_of_i_to_iv():
 
 def test_depth_steps_alternate_between_offset_and_offset_plus_amplitude(monkeypatch):
     use_reference(monkeypatch)
-    assert plan.depth_steps("auv-slow-sta", 100.0) == [(10.0, 0.0, -2.0), (50.0, -2.0, 0.0), (90.0, 0.0, -2.0)]
-    assert plan.depth_steps("auv-slow-sta", 10.0) == []  # the first switch is at the stop time
-    assert plan.depth_steps("auv-slow-sta", 10.5) == [(10.0, 0.0, -2.0)]
+    assert run_metrics.depth_steps("auv-slow-sta", 100.0) == [(10.0, 0.0, -2.0), (50.0, -2.0, 0.0), (90.0, 0.0, -2.0)]
+    assert run_metrics.depth_steps("auv-slow-sta", 10.0) == []  # the first switch is at the stop time
+    assert run_metrics.depth_steps("auv-slow-sta", 10.5) == [(10.0, 0.0, -2.0)]
     use_reference(monkeypatch, depth={"period": 0.0, "offset": 1.0})
-    assert plan.depth_steps("auv-slow-sta", 100.0) == [(10.0, 1.0, -1.0)]  # period 0: one switch only
+    assert run_metrics.depth_steps("auv-slow-sta", 100.0) == [(10.0, 1.0, -1.0)]  # period 0: one switch only
     use_reference(monkeypatch, depth={"mode": "sine"})
-    assert plan.depth_steps("auv-slow-sta", 100.0) == []
+    assert run_metrics.depth_steps("auv-slow-sta", 100.0) == []
 
 
 def test_reference_amplitudes_are_each_signals_own(monkeypatch):

@@ -4,9 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from auv_cosim.controller_fmu.laws import SignDo, SlidingModeController, Sta, Ude, domain_factor
-from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu.auv import diving_matrices, steering_matrices
+from auv_cosim.controller_fmu.sign_do_smc.model import SignDo
+from auv_cosim.controller_fmu.common.sliding_mode import SlidingModeController, domain_factor
+from auv_cosim.controller_fmu.sta_smc.model import Sta
+from auv_cosim.controller_fmu.ude_smc.model import Ude
+from auv_cosim.vehicle import paper_gains as paper
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
 
 BENCH_A = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
 BENCH_B = (0.0, 0.0, 1.0)
@@ -124,8 +127,8 @@ def test_nominal_planes_track_their_references(observer):
     """No uncertainty, no current: the references are trajectories of the nominal planes,
     so every controller drives x - x_r to zero on both planes (sigma -> 0 and the
     sliding dynamics are stable), here within 1e-3 after 60 s at h = 1e-3."""
-    from auv_cosim.plant_fmu.auv import auv_planes
-    from auv_cosim.plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
+    from auv_cosim.plant_fmu.auv_plant.model import auv_planes
+    from auv_cosim.plant_fmu.reference.model import Signal, SwayDynamics, diving_reference, steering_reference
 
     heading = Signal("sine", amplitude=0.5, omega=0.1)
     depth = Signal("steps", amplitude=-2.0, start_time=10.0, period=40.0, tau=1.5)

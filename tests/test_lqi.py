@@ -7,14 +7,15 @@ import pytest
 from fmpy.validation import validate_fmu
 from scipy.linalg import expm
 
-from auv_cosim.controller_fmu.lqi import LqiLaw
-from auv_cosim.controller_fmu.lqi_slave import FMU
+from auv_cosim.controller_fmu.lqi_controller.model import LqiLaw
+from auv_cosim.controller_fmu.lqi_controller.fmu import FMU
 from auv_cosim.design.lqi import (INTEGRAL_TIME, acceptable_error, augmented, bryson_weights, lqi_gains,
                                   plane_gains)
 from auv_cosim.master import simulate
-from auv_cosim.plant_fmu.auv import auv_planes, diving_matrices
-from auv_cosim.plant_fmu.nps_auv2 import DESIGN_SPEED, FIN_LIMIT
-from auv_cosim.plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
+from auv_cosim.plant_fmu.auv_plant.model import auv_planes
+from auv_cosim.vehicle.planes import diving_matrices
+from auv_cosim.vehicle.nps_auv2 import DESIGN_SPEED, FIN_LIMIT
+from auv_cosim.plant_fmu.reference.model import Signal, SwayDynamics, diving_reference, steering_reference
 from auv_cosim.ssp.scenarios import AUV_CURRENTS, AUV_UNCERTAINTY, SYSTEMS, nominal_plane
 from auv_cosim.study.monolithic import simulate_monolithic
 from tests.fmu_host import FmuHost, run_calls
@@ -303,7 +304,7 @@ def _true_plant(plane):
 def _true_error_dynamics(plane):
     """M of (e, xi)' = M (e, xi) + (w, 0) on the table's plant (20 % uncertainty) under the table's gains.
 
-    The plant is x' = A_p x + b_p u + b d (auv_cosim.plant_fmu.auv), the reference x_r' = A x_r + b u_ff;
+    The plant is x' = A_p x + b_p u + b d (auv_cosim.plant_fmu.auv_plant.model), the reference x_r' = A x_r + b u_ff;
     with u = u_ff - Kx e - Ki xi:  e' = (A_p - b_p Kx) e - b_p Ki xi + w,  w = (A_p - A) x_r + (b_p - b) u_ff + b d.
     """
     a_p, b_p = _true_plant(plane)

@@ -11,13 +11,13 @@ from fmpy.util import read_csv
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu import nps_auv2
-from auv_cosim.plant_fmu.current import PROFILES
+from auv_cosim.vehicle import paper_gains as paper
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.plant_fmu.ocean_current.model import PROFILES
 from auv_cosim import cli
 from auv_cosim.master import CosimError, simulate
 from auv_cosim.study.monolithic import model_description_defaults, simulate_monolithic
-from auv_cosim.ssp.reader import SspError, read_ssp
+from auv_cosim.ssp_format.reader import SspError, read_ssp
 
 BENCHMARK_SYSTEMS = [f"benchmark-{c}-{k}" for c in ("slow", "fast") for k in ("signdo", "ude", "sta")]
 AUV_SYSTEMS = [f"auv-{c}-{k}" for c in ("slow", "fast1", "fast2") for k in ("signdo", "ude", "sta")] + \

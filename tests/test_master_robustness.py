@@ -13,7 +13,7 @@ import pytest
 from fmpy.util import read_csv
 
 from auv_cosim import cli
-from auv_cosim.build.fmus import compile_shim, complete_fmu
+from auv_cosim.builder.fmus import compile_shim, complete_fmu
 from auv_cosim.master import CosimError, simulate
 from auv_cosim.ssp.scenarios import SYSTEMS, with_parameters
 from auv_cosim.ssp.writer import write_archive

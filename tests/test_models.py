@@ -6,14 +6,14 @@ import pytest
 from scipy.linalg import expm as scipy_expm
 from scipy import signal
 
-from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu import nps_auv2
-from auv_cosim.plant_fmu.auv import (auv_planes, diving_matrices, dimensional, steering_matrices,
-                           uncertainty_factors)
-from auv_cosim.plant_fmu.current import GaussMarkov, current_profile
-from auv_cosim.plant_fmu.linear3 import LinearPlant3, expm, zoh_discretise
-from auv_cosim.plant_fmu.reference import Signal, SwayDynamics, diving_reference, steering_reference
-from auv_cosim.plant_fmu.third_order import third_order_plant
+from auv_cosim.vehicle import paper_gains as paper
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.plant_fmu.auv_plant.model import auv_planes, uncertainty_factors
+from auv_cosim.vehicle.planes import diving_matrices, dimensional, steering_matrices
+from auv_cosim.plant_fmu.ocean_current.model import GaussMarkov, current_profile
+from auv_cosim.plant_fmu.common.linear3 import LinearPlant3, expm, zoh_discretise
+from auv_cosim.plant_fmu.reference.model import Signal, SwayDynamics, diving_reference, steering_reference
+from auv_cosim.plant_fmu.third_order_plant.model import third_order_plant
 
 # Design notes, "Linearised planes (eqs. 2-5) at u0 = 1.8288 m/s, rho = 1000", 5 significant digits
 A_Y = [[-0.27172, -0.64536, 0], [-0.05489, -0.57255, 0], [0, 1, 0]]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_cosim.build.native import GENERATION_TOOL, native_fmus
+from auv_cosim.builder.native import GENERATION_TOOL, native_fmus
 from auv_cosim.master import simulate
 from auv_cosim.ssp.scenarios import SYSTEMS
 from tests.native_support import Driven, native_folder, recorded_inputs, run

@@ -1,4 +1,4 @@
-"""The shared FMI layer of the native FMUs (native/fmi/): the FMI 2.0 state machine, argument and value checks
+"""The shared FMI layer of the native FMUs (auv_cosim/fmi/c/): the FMI 2.0 state machine, argument and value checks
 with the messages of the Python FMUs, the doStep time check, the FMU state bit for bit and damaged states
 refused, determinism."""
 import math
@@ -9,7 +9,7 @@ import pytest
 from tests.native_support import FMI_ERROR, Driven, native_folder, recorded_inputs, run
 
 # FMI 2.0.4, section 4.2.4 (the table of the co-simulation calling sequence): the states in which each
-# function may be called, written here from the standard, independently of native/fmi/fmi2_layer.c.
+# function may be called, written here from the standard, independently of auv_cosim/fmi/c/fmi2_layer.c.
 ALL = {"instantiated", "initializationMode", "stepComplete", "terminated", "error"}
 LEGAL = {
     "setupExperiment": {"instantiated"},

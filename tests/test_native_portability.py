@@ -13,7 +13,7 @@ from fmpy import extract, read_model_description
 from fmpy.build import build_platform_binary
 from fmpy.validation import validate_fmu
 
-from auv_cosim.build.native import native_fmus
+from auv_cosim.builder.native import native_fmus
 from tests.native_support import native_folder, recorded_inputs, run
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ import zipfile
 import pytest
 from fmpy import read_model_description
 
-from auv_cosim.build.native import WIN64_COMPILER, native_fmus, win64_compiler
+from auv_cosim.builder.native import WIN64_COMPILER, native_fmus, win64_compiler
 from tests.native_support import native_folder, recorded_inputs, run
 
 WINE = shutil.which("wine64") or shutil.which("wine")

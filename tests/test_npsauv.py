@@ -1,9 +1,9 @@
-"""The nonlinear 6-DOF NPS AUV II (plant_fmu/npsauv.py, the NpsAuv FMU) against physics and the design note.
+"""The nonlinear 6-DOF NPS AUV II (plant_fmu/npsauv/model.py, the NpsAuv FMU) against physics and the design note.
 
 Reference numbers are those of docs/design/nonlinear-npsauv.md (measured there from the equations
 of MSS npsauv.m, 2019), copied with their section: the mass matrix (2.1), the cross-flow check values (2.4),
 the head-current deceleration (2.6), the trim and Jacobian table (3), the open-loop rudder step (5). The
-project's own reference is the linear planes of plant_fmu/auv.py (eqs. 2-5).
+project's own reference is the linear planes of plant_fmu/auv_plant/model.py (eqs. 2-5).
 """
 import math
 
@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from auv_cosim.controller_fmu import paper_gains as paper
+from auv_cosim.vehicle import paper_gains as paper
 from auv_cosim.importers import drivers as importers
 from auv_cosim.master import simulate
-from auv_cosim.plant_fmu import npsauv
-from auv_cosim.plant_fmu.auv import diving_matrices, steering_matrices
-from auv_cosim.plant_fmu.npsauv import NpsAuvDynamics, NpsAuvModel, current_ned, rk4_step
-from auv_cosim.plant_fmu.npsauv_slave import FMU, PLANE_OUTPUTS
+from auv_cosim.plant_fmu.npsauv import model as npsauv
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+from auv_cosim.plant_fmu.npsauv.model import NpsAuvDynamics, NpsAuvModel, current_ned, rk4_step
+from auv_cosim.plant_fmu.npsauv.fmu import FMU, PLANE_OUTPUTS
 from auv_cosim.ssp.scenarios import Component, System, controller_component
 from auv_cosim.ssp.writer import write_archive
 from auv_cosim.study.monolithic import simulate_monolithic

@@ -13,9 +13,9 @@ import pytest
 from lxml import etree
 
 from auv_cosim.master import simulate
-from auv_cosim.plant_fmu import nps_auv2
-from auv_cosim.ssp.archive import SAFE_XML
-from auv_cosim.ssp.reader import parameter_values
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.ssp_format.archive import SAFE_XML
+from auv_cosim.ssp_format.reader import parameter_values
 from auv_cosim.ssp.scenarios import NPSAUV_CURRENTS, SYSTEMS, fins_design_path, with_parameters
 from auv_cosim.ssp.writer import write_archive
 from auv_cosim.study.monolithic import simulate_monolithic

@@ -15,7 +15,7 @@ from auv_cosim.cli import main
 from auv_cosim.master import simulate
 from auv_cosim.master import simulate_to_csv
 from auv_cosim.plotting import (UNKNOWN_UNIT, build_figure, parse_description, plot, read_layout)
-from auv_cosim.ssp.reader import NS, SspError
+from auv_cosim.ssp_format.reader import NS, SspError
 from auv_cosim.ssp.scenarios import PLOTS, REFERENCE, SIGNAL, SYSTEMS, with_parameters
 from auv_cosim.ssp.writer import PLOT_NAME, SSD_NAME
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auv_cosim.plant_fmu.auv import diving_matrices, steering_matrices
-from auv_cosim.plant_fmu.reference import LimitedTransition, Signal, SwayDynamics, diving_reference, steering_reference
-from auv_cosim.plant_fmu.reference_slave import FMU as REFERENCE
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+from auv_cosim.plant_fmu.reference.model import (LimitedTransition, Signal, SwayDynamics, diving_reference, steering_reference)
+from auv_cosim.plant_fmu.reference.fmu import FMU as REFERENCE
 from tests.fmu_runner import FmuInstance
 
 NOTE_DEPTH = dict(rate_limit=0.2, acceleration_limit=0.025, jerk_time=1.0)  # the design note's 2 m steps

@@ -25,8 +25,9 @@ from auv_cosim.ssp.scenarios import CONTROLLER_TITLES, SYSTEMS
 from auv_cosim.study import metrics
 from auv_cosim.study import report
 from auv_cosim.study.report import figures, plan, render
-from auv_cosim.study.report.plan import PAPER_AUV_CURRENTS, PAPER_BENCHMARK_CURRENTS, PAPER_CONTROLLERS, PLANES, Run
-from auv_cosim.study.report.run import AUV_OUTPUTS
+from auv_cosim.study.report.plan import PAPER_AUV_CURRENTS, PAPER_BENCHMARK_CURRENTS, PAPER_CONTROLLERS, Run
+from auv_cosim.study.run_metrics import PLANES
+from auv_cosim.study.run_metrics import AUV_OUTPUTS
 
 STEP, STOP = 1e-4, 40.0
 

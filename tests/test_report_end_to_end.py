@@ -15,8 +15,10 @@ import pytest
 
 from auv_cosim.master import simulate
 from auv_cosim.study.report import judge
-from auv_cosim.study.report.plan import PAPER_CONTROLLERS, PLANES, QUICK, Run, reference_defaults
-from auv_cosim.study.report.run import AUV_OUTPUTS, AUV_TRANSIENT, Results, run_all
+from auv_cosim.study.report.plan import PAPER_CONTROLLERS, QUICK, Run
+from auv_cosim.study.run_metrics import PLANES, reference_defaults
+from auv_cosim.study.report.run import Results, run_all
+from auv_cosim.study.run_metrics import AUV_OUTPUTS, AUV_TRANSIENT
 
 STOP, STEP = 30.0, 1e-3  # the quick report's AUV horizon and step, so its Results look these runs up
 CURRENTS = ("slow", "fast2")

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from auv_cosim.ssp.reader import read_ssp
+from auv_cosim.ssp_format.reader import read_ssp
 
 SYSTEM, STOP, H = "benchmark-fast-sta", 1.0, 1e-4  # 10000 steps: five chunks; the command takes about 1 s
 STARTUP = 0.6  # s: an upper bound of the interpreter's start-up before the command handles signals (0.07 s here)

@@ -9,8 +9,8 @@ import pytest
 from lxml import etree
 
 from auv_cosim.master import simulate
-from auv_cosim.ssp import units
-from auv_cosim.ssp.reader import NS, read_ssp
+from auv_cosim.ssp_format import units
+from auv_cosim.ssp_format.reader import NS, read_ssp
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.ssp.writer import SOURCES, fmu_interface
 from tests.test_hostile_files import BASE, FMU, SSD, refused, rewrite

@@ -6,8 +6,9 @@ import math
 
 import pytest
 
-from auv_cosim.controller_fmu.laws import SlidingModeController, Sta, implicit_sta_step
-from auv_cosim.controller_fmu.sta_smc_slave import FMU
+from auv_cosim.controller_fmu.common.sliding_mode import SlidingModeController
+from auv_cosim.controller_fmu.sta_smc.model import Sta, implicit_sta_step
+from auv_cosim.controller_fmu.sta_smc.fmu import FMU
 from tests.fmu_runner import FmuInstance
 
 H, K1, K2 = 0.01, 0.2, 5.0  # the cell |b| <= h^2 k2 is |b| <= 5e-4

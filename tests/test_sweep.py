@@ -19,7 +19,7 @@ from auv_cosim.master import simulate, simulate_to_csv
 from auv_cosim.master.session import Session
 from auv_cosim.ssp.scenarios import SYSTEMS, with_parameters
 from auv_cosim.ssp.writer import write_archive
-from auv_cosim.study.report.run import plane_metrics
+from auv_cosim.study.run_metrics import plane_metrics
 from auv_cosim.study.sweep import SweepError, sweep
 from auv_cosim.study.sweep import campaign
 from auv_cosim.study.sweep.sampling import samples, stream

@@ -1,4 +1,4 @@
-"""Each system as one FMU (auv_cosim.build.system_fmus): fmpy runs it and gets the master's numbers.
+"""Each system as one FMU (auv_cosim.builder.system_fmus): fmpy runs it and gets the master's numbers.
 
 The reference is the project's master, ``auv_cosim.master.simulate`` on the system's
 .ssp, an independent path to the same numbers: it reads the SSD, loads the FMUs
@@ -19,7 +19,7 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 from fmpy.validation import validate_fmu
 
-from auv_cosim.build.system_fmus import build_system_fmus
+from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
 from tests.fmu_host import ERROR, FmuHost

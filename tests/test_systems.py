@@ -134,7 +134,7 @@ def test_element_order_and_default_experiment(documents):
 
 def joined_units(root, interfaces, fmus, component):
     """{connector: unit} of the connected inputs and outputs of component: its FMU variable's unit, or the
-    unit at the other end of the connection when its own is the generic "1" (auv_cosim.ssp.units)."""
+    unit at the other end of the connection when its own is the generic "1" (auv_cosim.ssp_format.units)."""
     units = {}
     for connection in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
         ends = [(connection.get(f"{side}Element"), connection.get(f"{side}Connector")) for side in ("start", "end")]

@@ -8,7 +8,7 @@ super-twisting term whose gains are set from bounds, not from the loop, so this 
 UDE (eq. 26, S b = 1): u_n = -(sigma + K2 int sigma) / tau, so xi = int sigma: F = 0, G = S,
 H = K2 / tau, D = S A + K S + S / tau.
 LQI (auv_cosim.design.lqi): xi = int x3: F = 0, G = e3, H = Ki, D = Kx.
-The fin is the lag delta' = (delta_c - delta) / T of the plant's actuator (auv_cosim.plant_fmu.actuator;
+The fin is the lag delta' = (delta_c - delta) / T of the plant's actuator (auv_cosim.plant_fmu.common.fin_actuator;
 its rate limit and stops are left to the phase-margin rule's margin, see auv_cosim.design.rule). Broken at
 the fin input the loop gain is
     L(i w) = [H (i w - F)^-1 G + D] (i w I - A)^-1 b / (i w T + 1),

@@ -1,5 +1,5 @@
 """LQI gains of a plane of order 3 (design time, numpy/scipy): continuous-time LQR on the plane augmented with the
-integral of the tracked output error, in the sign convention of auv_cosim.controller_fmu.lqi.
+integral of the tracked output error, in the sign convention of auv_cosim.controller_fmu.lqi_controller.model.
 
     z = (e, xi),  e = x - x_r,  xi' = C e,  C = (0, 0, 1)       the tracked output is the third state
     z' = A_aug z + B_aug u_fb,  A_aug = [[A, 0], [C, 0]],  B_aug = [b; 0]
@@ -15,7 +15,7 @@ the largest acceptable value of its variable (A. E. Bryson and Y.-C. Ho, "Applie
 Control", 1975; G. F. Franklin, J. D. Powell, A. Emami-Naeini, "Feedback Control of
 Dynamic Systems", ch. 7):
     q_y = 1 / e_max^2,  q_i = 1 / (e_max T_i)^2,  r = 1 / u_max^2
-    u_max = 0.349 rad: the fin limit of the NPS AUV II (auv_cosim.plant_fmu.nps_auv2.FIN_LIMIT)
+    u_max = 0.349 rad: the fin limit of the NPS AUV II (auv_cosim.vehicle.nps_auv2.FIN_LIMIT)
     e_max = 10 % of the excursion of the plane's default reference (the Reference FMU's
             defaults): heading amplitude 0.5 rad -> 0.05 rad, depth step 2 m -> 0.2 m
     T_i   = 10 s: an error e_max may persist for 10 s before the integral weighs as much
@@ -25,8 +25,8 @@ output, its integral and the fin), and the loop observes them through y.
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-from auv_cosim.plant_fmu.nps_auv2 import FIN_LIMIT
-from auv_cosim.plant_fmu.reference_slave import DEFAULTS as REFERENCE_DEFAULTS
+from auv_cosim.vehicle.nps_auv2 import FIN_LIMIT
+from auv_cosim.plant_fmu.reference.fmu import DEFAULTS as REFERENCE_DEFAULTS
 
 ERROR_FRACTION = 0.1  # e_max as a fraction of the default reference excursion [1]
 INTEGRAL_TIME = 10.0  # T_i of the integral weight [s]

@@ -3,10 +3,10 @@
 Format: one ``ssv:ParameterSet`` (version 1.0, the ssv:/ssc: prefixes of auv_cosim.ssp.writer)
 whose ``name`` is the designed plane ("steering" or "diving"). Each parameter is named
 ``<group>.<variable>``:
-- a group per controller of the scenario table (auv_cosim.ssp.scenarios.CONTROLLERS: signdo, ude,
-  sta, lqi), holding the parameters of that controller's FMU for the controller component of the
-  plane (the component called after the plane, "steering" or "diving", when it runs that
-  controller):
+- a group per controller the rule designs (DESIGN_GROUPS: signdo, ude, sta, lqi; the scenario table's
+  controllers name theirs as their design hook, auv_cosim.ssp.scenarios.ControllerEntry.design), holding the
+  parameters of that controller's FMU for the controller component of the plane (the component called after
+  the plane, "steering" or "diving", when it runs that controller):
     signdo  SignDoSmc      A11..A33 [1], B1..B3 [1], S1..S3 [1], K [1/s], u_saturation, u_limit [rad],
                            K1 [rad], gain_domain = "input"
     ude     UdeSmc         the same A, B, S, K, u_saturation, u_limit, then tau [s], K2 [1/s]
@@ -20,20 +20,19 @@ whose ``name`` is the designed plane ("steering" or "diving"). Each parameter is
   (= acceleration / jerk), signal "heading" for the steering plane, "depth" for diving.
 Reals carry the unit of their FMU variable, defined in the set's ``ssv:Units``.
 
-An SSP binding cannot pick one group out of a set, so bind() does it: for each controller
-component of the system on the set's plane, the group of the controller it runs, and the reference
-group for the Reference component (auv_cosim.ssp.scenarios.with_parameters).
+An SSP binding cannot pick one group out of a set, so auv_cosim.ssp.scenarios.bind_design does it: for each
+controller component of the system on the set's plane, the group its controller's design hook names, and the
+reference group for the Reference component.
 """
 from pathlib import Path
 
 from lxml import etree
 
 from auv_cosim import registry
-from auv_cosim.build.fmus import BASE_UNITS
+from auv_cosim.builder.fmus import BASE_UNITS
 from auv_cosim.design.errors import DesignError
 from auv_cosim.design.rule import SIGNALS
-from auv_cosim.ssp.reader import NS
-from auv_cosim.ssp.scenarios import CONTROLLERS, with_parameters
+from auv_cosim.ssp_format.reader import NS
 
 REFERENCE_GROUP = "reference"
 SCHEMA = "SystemStructureParameterValues.xsd"
@@ -55,12 +54,12 @@ def _smc(design, observer):
     return _plane_model(design) + surface + [("K", design.smc.k)] + _limits(design) + observer
 
 
-FMU_PARAMETERS = {  # FMU name -> its parameters from a PlaneDesign
-    "SignDoSmc": lambda d: _smc(d, [("K1", d.k1), ("gain_domain", "input")]),
-    "UdeSmc": lambda d: _smc(d, [("tau", d.smc.tau), ("K2", d.smc.k2)]),
-    "StaSmc": lambda d: _smc(d, [("K3", d.k3), ("K4", d.k4), ("gain_domain", "sigma")]),
-    "LqiController": lambda d: (_plane_model(d) + [(f"Kx{i + 1}", k) for i, k in enumerate(d.lqi.kx)]
-                                + [("Ki", d.lqi.ki)] + _limits(d)),
+DESIGN_GROUPS = {  # group -> (its FMU, its parameters from a PlaneDesign), in the order the set lists them
+    "signdo": ("SignDoSmc", lambda d: _smc(d, [("K1", d.k1), ("gain_domain", "input")])),
+    "ude": ("UdeSmc", lambda d: _smc(d, [("tau", d.smc.tau), ("K2", d.smc.k2)])),
+    "sta": ("StaSmc", lambda d: _smc(d, [("K3", d.k3), ("K4", d.k4), ("gain_domain", "sigma")])),
+    "lqi": ("LqiController", lambda d: (_plane_model(d) + [(f"Kx{i + 1}", k) for i, k in enumerate(d.lqi.kx)]
+                                        + [("Ki", d.lqi.ki)] + _limits(d))),
 }
 
 
@@ -76,9 +75,8 @@ def reference_parameters(design):
 
 
 def parameter_groups(design):
-    """{group: [(variable, value)]}: the controllers of the table whose FMU the design knows, and the reference."""
-    groups = {key: FMU_PARAMETERS[entry.fmu](design) for key, entry in CONTROLLERS.items()
-              if entry.fmu in FMU_PARAMETERS}
+    """{group: [(variable, value)]}: every group of DESIGN_GROUPS, and the reference."""
+    groups = {group: parameters(design) for group, (_, parameters) in DESIGN_GROUPS.items()}
     reference = reference_parameters(design)
     if reference:
         groups[REFERENCE_GROUP] = reference
@@ -86,7 +84,7 @@ def parameter_groups(design):
 
 
 def _fmu_of(group):
-    return "Reference" if group == REFERENCE_GROUP else CONTROLLERS[group].fmu
+    return "Reference" if group == REFERENCE_GROUP else DESIGN_GROUPS[group][0]
 
 
 def _kind(value):
@@ -126,7 +124,7 @@ def parameter_set(design):
 
 
 def schema():
-    """The SSP 1.0 schema of .ssv files, as fmpy ships it (the one auv_cosim.ssp.reader validates against)."""
+    """The SSP 1.0 schema of .ssv files, as fmpy ships it (the one auv_cosim.ssp_format.reader validates against)."""
     import fmpy.ssp
 
     return etree.XMLSchema(file=str(Path(fmpy.ssp.__file__).parent / "schema" / SCHEMA))
@@ -168,18 +166,3 @@ def read_parameter_set(path):
             raise DesignError(f"{path}: parameter {name!r} is not named <group>.<variable>")
         groups.setdefault(group, {})[variable] = _value(etree.QName(entry).localname, entry.get("value"), name)
     return root.get("name"), groups
-
-
-def bind(system, path, name):
-    """The system (auv_cosim.ssp.scenarios.System) renamed name, with the design's parameters bound: each
-    controller component on the set's plane gets the group of its controller, the Reference its group."""
-    plane, groups = read_parameter_set(path)
-    overrides = {c.name: groups[c.controller] for c in system.components
-                 if c.controller in groups and c.plane == plane}
-    if not overrides:
-        raise DesignError(f"system {system.name!r} has no controller on the {plane!r} plane that the set {path} "
-                          f"designs (groups: {', '.join(groups)})")
-    reference = [c.name for c in system.components if c.fmu == "Reference"]
-    if REFERENCE_GROUP in groups and reference:
-        overrides[reference[0]] = groups[REFERENCE_GROUP]
-    return with_parameters(system, overrides, name)

@@ -48,11 +48,12 @@ from auv_cosim.design.linear import as_plane, divide_by_s, numerators
 from auv_cosim.design.loops import LinearLaw, margin
 from auv_cosim.design.lqi import INTEGRAL_TIME, bryson_weights, lqi_gains
 from auv_cosim.design.surface import check_poles, sliding_surface
-from auv_cosim.plant_fmu import nps_auv2
-from auv_cosim.plant_fmu.auv import diving_matrices, steering_matrices, uncertainty_factors
-from auv_cosim.plant_fmu.auv_plant_slave import FIN_RATE_LIMIT, FIN_TIME_CONSTANT
-from auv_cosim.plant_fmu.current import PROFILES
-from auv_cosim.plant_fmu.reference_slave import DEFAULTS as REFERENCE_DEFAULTS
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+from auv_cosim.plant_fmu.auv_plant.model import uncertainty_factors
+from auv_cosim.vehicle.nps_auv2 import FIN_RATE_LIMIT, FIN_TIME_CONSTANT
+from auv_cosim.plant_fmu.ocean_current.model import PROFILES
+from auv_cosim.plant_fmu.reference.fmu import DEFAULTS as REFERENCE_DEFAULTS
 
 PHASE_MARGIN = 55.0  # deg at the fin input, with the fin lag [note]
 MARGIN = 1.2  # on every robust gain (point 5 of the module docstring)
@@ -177,7 +178,7 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
     with a, b (3 x 3 and 3 [per unit of input]) and, for uncertainty > 0, plants ((p', A_p, b_p), ...).
     fin_limit [rad], fin_rate [rad/s], fin_lag [s] (defaults: the AuvPlant's fin actuator, the note's fin).
     The disturbance: disturbance |d|max [rad] with
-    disturbance_rate |d'|max [rad/s], or current (a profile of auv_cosim.plant_fmu.current.PROFILES, or
+    disturbance_rate |d'|max [rad/s], or current (a profile of auv_cosim.plant_fmu.ocean_current.model.PROFILES, or
     "none") times current_scale [1]. uncertainty p [1], 0 <= p < 1. The reference's limits (of x3: rad or m
     per s, s^2, s^3; default: the 'steps_limited' defaults of the plane's Reference signal). poles: the
     sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1].

@@ -1,6 +1,6 @@
 """The FMI 2.0 co-simulation calling sequence: in which states of an FMU instance each function may be called.
 
-One table, the data the FMUs' status shim (auv_cosim/build/fmi2_status_shim.c) is compiled with, and the
+One table, the data the FMUs' status shim (auv_cosim/fmi/c/fmi2_status_shim.c) is compiled with, and the
 tests check every FMU against. Source: FMI 2.0.4 specification, section 4.2.4 "State Machine of Calling
 Sequence from Master to Slave", the table of the functions against the states (unchanged since FMI 2.0);
 the same sets as the masks MASK_fmi2<Function> of modelica/Reference-FMUs' fmi2Functions.c (versions with

@@ -1,7 +1,7 @@
 """What an FMU is, described once: its variables, its model factory and its slave class.
 
 An FmuDescription is plain data. Everything that needs to know an FMU reads it
-instead of building or instantiating the FMU: the FMU build (auv_cosim.build),
+instead of building or instantiating the FMU: the FMU build (auv_cosim.builder),
 the SSD writer's view of the interface (causality, type, unit), the variable
 reference docs/fmus.md, the monolithic reference simulation (which calls the same
 model factory as the FMU slave) and the tests. auv_cosim.registry finds every
@@ -9,7 +9,7 @@ description of the project.
 
 The component model that ``model(parameters)`` returns is plain Python, FMI-free,
 and keeps this contract (plants and controllers promise more:
-auv_cosim.plant_fmu.plant, auv_cosim.controller_fmu.controller):
+auv_cosim.plant_fmu.common.plant, auv_cosim.controller_fmu.common.controller):
     start(t0, inputs) -> outputs   the outputs at the start time t0, from the inputs set so far
     step(t, h, inputs) -> outputs  advance from t over h with the inputs held; the outputs at t + h
     save() -> state                its whole internal state, JSON-serialisable

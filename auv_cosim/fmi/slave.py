@@ -5,7 +5,7 @@ the described variables, checks every parameter when initialisation mode is left
 builds the model through the description's factory, and in each doStep checks the
 inputs, steps the model and checks its outputs. Errors never escape as Python
 exceptions (pythonfmu turns those into fmi2Fatal): they are logged with status
-fmi2Error, which the build's status shim (auv_cosim/build/fmi2_status_shim.c) returns
+fmi2Error, which the build's status shim (auv_cosim/fmi/c/fmi2_status_shim.c) returns
 to the importer as fmi2Error. The shim also keeps the FMI 2.0 calling sequence
 (auv_cosim.fmi.calling_sequence): a call reaches the slave only in a state that
 allows it. The slave's FMU states are those of auv_cosim.fmi.fmu_state.

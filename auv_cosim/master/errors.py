@@ -2,7 +2,7 @@
 
 Interrupted lives in auv_cosim.stop_signals, which the command line loads before anything heavy.
 """
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp_format.reader import SspError
 from auv_cosim.stop_signals import Interrupted
 
 __all__ = ["CosimError", "Interrupted", "OutputError", "UnknownSystem"]

@@ -15,7 +15,7 @@ import ctypes
 import math
 
 from auv_cosim.master.stepping import reads_current_row
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp_format.reader import SspError
 
 DISCRETE_TYPES = ("Integer", "Boolean")  # connected through fmi2Get/SetInteger and fmi2Get/SetBoolean
 MAX_STEPS = 10**9  # a longer grid is almost surely a unit mistake in the stop time or the step

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.master.errors import OutputError
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp_format.reader import SspError
 
 NAME_MAX = 255  # bytes in one file name where the file system does not say (ext4, XFS, Btrfs, APFS, NTFS)
 VALUE_BYTES = 25  # bytes of one CSV value at most: repr of a double takes at most 24 characters (sign, 17

@@ -1,6 +1,6 @@
 """Fixed-step co-simulation master for SSP 1.0 systems of FMI 2.0 co-simulation FMUs.
 
-The system is read by auv_cosim.ssp.reader (components, connections with
+The system is read by auv_cosim.ssp_format.reader (components, connections with
 ssc:LinearTransformation, parameter bindings, DefaultExperiment, the OSP step
 annotation); each FMU is run through fmpy's FMU2Slave.
 
@@ -51,10 +51,10 @@ system allows and, once the columns are known, a CSV larger than the free disk
 (recorders.csv_bytes) are refused.
 
 Each run extracts the FMUs once into a temporary folder (removed at the end),
-through auv_cosim.ssp.archive's checks, and terminates and frees every instance at the
+through auv_cosim.ssp_format.archive's checks, and terminates and frees every instance at the
 end, also after an error (not after fmi2Fatal: then no further call is allowed
 to that FMU). The FMUs' libraries stay loaded: unloading a pythonfmu library
-runs its use-after-free at unload (see auv_cosim/build/fmi2_status_shim.c).
+runs its use-after-free at unload (see auv_cosim/fmi/c/fmi2_status_shim.c).
 
 Modules: errors, slaves (one FMU instance), plan (grid and wiring), stepping (the
 loop), recorders (where rows go); this one runs a system through them, and session
@@ -73,8 +73,8 @@ from auv_cosim.master.recorders import CsvRecorder, TableRecorder, check_output
 from auv_cosim.master.slaves import Log, Slave
 from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
 from auv_cosim.stop_signals import StopRequests
-from auv_cosim.ssp.archive import extract_fmu, open_archive
-from auv_cosim.ssp.reader import SspError, read_ssp
+from auv_cosim.ssp_format.archive import extract_fmu, open_archive
+from auv_cosim.ssp_format.reader import SspError, read_ssp
 
 
 def resolve_system(system, fmus_dir="fmus"):
@@ -148,7 +148,7 @@ def _where_rows_are(recorder, path):
 
 
 def _extract(structure, workdir):
-    """{FMU path in the archive: folder it was extracted to}, each FMU once, through auv_cosim.ssp.archive's checks."""
+    """{FMU path in the archive: folder it was extracted to}, each FMU once, through auv_cosim.ssp_format.archive's checks."""
     unzipped = {}
     with open_archive(structure.path, structure.path.name) as archive:
         for component in structure.components:

@@ -13,7 +13,7 @@ taken with other fixed parameters (auv_cosim.fmi.slave), and a run of a sweep di
 from the last in its parameters, so a saved state could only start runs whose
 parameters are those it was taken with.
 
-Why reuse at all (measured, /work/shared/design/sweeps-on-dask.md): pythonfmu puts the
+Why reuse at all (measured, docs/design/sweeps-on-dask.md): pythonfmu puts the
 FMU's resources/ at sys.path[0] on every fmi2Instantiate and never removes it, and
 instantiating costs ~16 times a reset; reusing one instance has neither cost.
 
@@ -30,7 +30,7 @@ from auv_cosim.master.recorders import TableRecorder
 from auv_cosim.master.run import _extract, load_slaves, run_slaves, set_up
 from auv_cosim.master.slaves import Log
 from auv_cosim.master.stepping import COUPLINGS
-from auv_cosim.ssp.reader import Parameter, SspError, read_ssp
+from auv_cosim.ssp_format.reader import Parameter, SspError, read_ssp
 
 SSV_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
              "String": "String"}  # FMU variable type -> the SSV type of a binding that sets it

@@ -5,7 +5,7 @@ fmi2GetReal (and fmi2Set/GetInteger, fmi2Set/GetBoolean for Integer and Boolean
 connections) through raw ctypes prototypes (see auv_cosim.master.stepping). After
 fmi2Fatal no further call is made to any instance of that FMU, not even to free it.
 The FMUs' libraries stay loaded: unloading a pythonfmu library runs its
-use-after-free at unload (see auv_cosim/build/fmi2_status_shim.c).
+use-after-free at unload (see auv_cosim/fmi/c/fmi2_status_shim.c).
 """
 import ctypes
 import itertools
@@ -19,7 +19,7 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 
 from auv_cosim.master.errors import CosimError
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp_format.reader import SspError
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 SSV_TO_FMI = {"Real": ("Real",), "Integer": ("Integer", "Enumeration"), "Enumeration": ("Enumeration", "Integer"),
@@ -38,7 +38,7 @@ _EXIT_GUARDED = set()  # paths of FMU binaries whose pythonfmu finaliser runs fr
 def _guard_pythonfmu_exit(fmu):
     """For a pythonfmu FMU built without the project's status shim: reset pythonfmu's interpreter state
     from an exit handler, before the destructor that otherwise writes into freed memory at process exit
-    (see auv_cosim/build/fmi2_status_shim.c); the library is pinned so that the handler stays valid."""
+    (see auv_cosim/fmi/c/fmi2_status_shim.c); the library is pinned so that the handler stays valid."""
     try:
         finalize = fmu.dll.finalizePythonInterpreter
     except AttributeError:

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from auv_cosim.plant_fmu import nps_auv2
+from auv_cosim.vehicle import nps_auv2
 
 FIN_LIMIT = nps_auv2.FIN_LIMIT  # rad, +-20 deg fin limit of the NPS AUV II
 CHATTER_WINDOW = 0.05  # s, moving-average window of the high-frequency RMS

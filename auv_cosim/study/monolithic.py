@@ -31,8 +31,8 @@ from auv_cosim import registry
 from auv_cosim.master import resolve_system
 from auv_cosim.master.plan import grid
 from auv_cosim.master.stepping import COUPLINGS
-from auv_cosim.ssp.archive import open_archive, read_xml
-from auv_cosim.ssp.reader import SspError, read_ssp
+from auv_cosim.ssp_format.archive import open_archive, read_xml
+from auv_cosim.ssp_format.reader import SspError, read_ssp
 
 _CASTS = {"Real": float, "Integer": int, "Boolean": lambda text: text in ("true", "1"), "String": str}
 

@@ -9,7 +9,7 @@ Variables (value references in this order):
 The DefaultExperiment is the system's start and stop time and its step. A doStep runs
 communicationStepSize / step inner steps, which must be a whole number. Errors are
 logged with status fmi2Error and the slave returns; the build's status shim
-(auv_cosim/build/fmi2_status_shim.c) hands fmi2Error to the importer.
+(auv_cosim/fmi/c/fmi2_status_shim.c) hands fmi2Error to the importer.
 """
 import json
 import math
@@ -26,7 +26,7 @@ from auv_cosim.fmi.slave import UnitReal
 from auv_cosim.master.stepping import COUPLINGS
 from auv_cosim.system_fmu.system import InnerFailure, System
 
-CONFIG = "system.json"  # in the FMU's resources, written by auv_cosim.build.system_fmus
+CONFIG = "system.json"  # in the FMU's resources, written by auv_cosim.builder.system_fmus
 STATE_HEADER = b"auv-cosim system FMU state 1 sha256:"  # then 64 hex digits of the JSON's digest, a newline, JSON
 TYPES = {"Real": (Real, float), "Integer": (Integer, int), "Boolean": (Boolean, bool), "String": (String, str)}
 # pythonfmu 0.7 releases one reference to the slave module's namespace per fmi2Instantiate (see

@@ -2,7 +2,7 @@
 
 The system FMU holds its system's FMUs unpacked in resources/fmus/ and, in
 resources/system.json, what the project's master computed from the SSD when the FMU
-was built (auv_cosim.build.system_fmus): the components in SSD Element order, their
+was built (auv_cosim.builder.system_fmus): the components in SSD Element order, their
 Real outputs (the result columns, one per output, in the CSV's order), their
 connected inputs with the columns they read and the connections' factor and offset,
 and their parameter bindings.

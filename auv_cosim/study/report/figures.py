@@ -6,8 +6,8 @@ import numpy as np
 from auv_cosim.study import metrics
 from auv_cosim.study.report.judge import CONVERGED, PRECISE
 from auv_cosim.study.report.plan import (AUV_CURRENT_TEXTS, BENCHMARK_DISTURBANCES, PAPER_AUV_CURRENTS,
-                                         PAPER_BENCHMARK_CURRENTS, PAPER_CONTROLLERS, PLANES, label,
-                                         reference_amplitudes)
+                                         PAPER_BENCHMARK_CURRENTS, PAPER_CONTROLLERS, label, reference_amplitudes)
+from auv_cosim.study.run_metrics import PLANES
 
 COLOURS = {"signdo": "tab:red", "ude": "tab:blue", "sta": "tab:green"}
 PLANE_TEXT = {"diving": ("depth z [m] (up)", "pitch rate q [rad/s]", "stern plane delta_s [rad]"),

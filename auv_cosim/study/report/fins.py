@@ -9,7 +9,7 @@ PER_COEFFICIENT_SEED). Nothing here enters the paper's claims, verdicts or metri
 has its own runs, its own table (fins/fins-metrics.csv), its figure (fins/) and asks the paper's
 claims again with the report's rule functions (auv_cosim.study.report.judge) on these systems.
 
-Numbers: the paper systems' plane metrics (auv_cosim.study.report.run.plane_metrics, t >= 5 s), and
+Numbers: the paper systems' plane metrics (auv_cosim.study.run_metrics.plane_metrics, t >= 5 s), and
 - acceptance_rms: RMS tracking error after ACCEPTANCE_AFTER = 10 s, against TARGETS (the fins issue's
   acceptance targets: heading < 1 deg, depth < 0.1 m for every controller; STA < 0.25 deg, < 0.02 m);
 - fin_saturated_time [s]: time the plant's fin deflection limit binds (plant.delta_*_saturated);
@@ -26,13 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.design.parameter_set import read_parameter_set
+from auv_cosim.vehicle import nps_auv2
 from auv_cosim.ssp.scenarios import FINS_CURRENT_PEAK, SYSTEMS, fins_design_path, sinusoid_text, fins_current, \
     with_parameters
 from auv_cosim.study import metrics
 from auv_cosim.study.report.judge import Claim, Setting, better, estimates, evaluate, faster, fmt, precise, smoother
 from auv_cosim.study.report.plan import (AUV_CURRENT_TEXTS, BASELINE_CONTROLLERS, PAPER_AUV_CURRENTS,
-                                         PAPER_CONTROLLERS, PLANES, Run, label, reference_amplitudes)
-from auv_cosim.study.report.run import AUV_OUTPUTS, Results, _decimate, plane_metrics
+                                         PAPER_CONTROLLERS, Run, label, reference_amplitudes)
+from auv_cosim.study.report.run import Results, _decimate
+from auv_cosim.study.run_metrics import AUV_OUTPUTS, PLANES, plane_metrics
 
 FINS_CONTROLLERS = PAPER_CONTROLLERS + BASELINE_CONTROLLERS  # signDO, UDE, STA and the LQI baseline
 PER_COEFFICIENT_SEED = 1
@@ -368,7 +370,8 @@ def fins_section(results):
     scaled = "; ".join(f"{current}: d = {sinusoid_text(*fins_current(current))}" for current in currents)
     lines = ["## On a vehicle with real fins", "", headline(summary, verdicts), "",
              "The systems `auv-<current>-<controller>-fins` (`auv-cosim list`): the paper's planes with the plant's "
-             f"fin actuator on (+-{metrics.FIN_LIMIT:g} rad, 0.52 rad/s, 0.1 s lag), the paper currents keeping "
+             f"fin actuator on (+-{metrics.FIN_LIMIT:g} rad, {nps_auv2.FIN_RATE_LIMIT:g} rad/s, "
+             f"{nps_auv2.FIN_TIME_CONSTANT:g} s lag), the paper currents keeping "
              f"their shape and frequency but scaled to a {FINS_CURRENT_PEAK:g} rad peak, half the fin ({scaled}); "
              "every controller designed by the one rule of `auv_cosim.design.rule` (`auv-cosim design`), its "
              "command limited to the fins with conditional integration, STA implicit; depth steps shaped within "

@@ -11,8 +11,8 @@ import math
 
 from auv_cosim.study import metrics
 from auv_cosim.study.report.plan import (BENCHMARK_DISTURBANCES, PAPER_AUV_CURRENTS, PAPER_BENCHMARK_CURRENTS,
-                                         PAPER_CONTROLLERS, PAPER_FAST_CURRENTS, PLANES, READINGS, label,
-                                         reference_amplitudes)
+                                         PAPER_CONTROLLERS, PAPER_FAST_CURRENTS, READINGS, label, reference_amplitudes)
+from auv_cosim.study.run_metrics import PLANES
 
 # readings a claim may be judged under; "sta-printed" (destabilising when S B < 0, and equal to
 # "input" on the benchmark where S B > 0) and "nominal" (no disturbance) are shown in tables only

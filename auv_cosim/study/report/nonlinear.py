@@ -1,7 +1,7 @@
 """The report section "Linear design on the nonlinear vehicle": the -fins controllers flying the 6-DOF NpsAuv.
 
 The systems npsauv-<current>-<controller> of the scenario table (auv_cosim.ssp.scenarios): the -fins designs
-(3-state planes, auv_cosim.design.rule) on the nonlinear NPS AUV II (plant_fmu/npsauv.py) with its fin
+(3-state planes, auv_cosim.design.rule) on the nonlinear NPS AUV II (plant_fmu/npsauv/model.py) with its fin
 actuator, the propeller at trim, in physical currents. Nothing here enters the paper's claims, verdicts or
 metrics.csv: the section has its own runs, its table (nonlinear/npsauv-metrics.csv) and its figure
 (nonlinear/npsauv.png).
@@ -30,7 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from auv_cosim.plant_fmu import npsauv
+from auv_cosim.plant_fmu.npsauv import model as npsauv
+from auv_cosim.vehicle import nps_auv2
 from auv_cosim.ssp.scenarios import (NPSAUV_CONTROLLERS, NPSAUV_CURRENTS, SYSTEMS, with_parameters)
 from auv_cosim.study import metrics
 from auv_cosim.study.report.judge import fmt
@@ -312,7 +313,8 @@ def nonlinear_section(outcomes):
     lines = ["## Linear design on the nonlinear vehicle", "",
              "The -fins controllers (the same designs of ssp/designs/, the 3-state planes of auv_cosim.design.rule, "
              "anti-windup on, STA implicit, u within the fins) fly the nonlinear 6-DOF NPS AUV II (NpsAuv: MSS "
-             "npsauv.m 2019, corrected cross-flow drag) with its fin actuator (+-0.349 rad, 0.52 rad/s, 0.1 s lag); "
+             f"npsauv.m 2019, corrected cross-flow drag) with its fin actuator (+-{nps_auv2.FIN_LIMIT:g} rad, "
+             f"{nps_auv2.FIN_RATE_LIMIT:g} rad/s, {nps_auv2.FIN_TIME_CONSTANT:g} s lag); "
              "the propeller holds the trim shaft speed, no surge loop; no uncertainty is added: the vehicle itself "
              "is the mismatch. Currents move the water (m/s):", ""]
     lines += [f"- `{key}`: {entry.text} (controllers from the '{entry.design}' designs)"

@@ -18,10 +18,10 @@ Readings and settings (README, "Readings of the paper"):
 - step-size variants: the same archive with another communication step.
 """
 import dataclasses
-from typing import NamedTuple
 
-from auv_cosim import registry
-from auv_cosim.plant_fmu.current import PROFILES
+from auv_cosim.plant_fmu.ocean_current.model import PROFILES
+from auv_cosim.vehicle import nps_auv2
+from auv_cosim.study.run_metrics import reference_parameters
 from auv_cosim.ssp.scenarios import AUV_CURRENTS, BENCHMARK_CURRENTS, CONTROLLER_TITLES, CONTROLLERS, SYSTEMS, \
     sinusoid_text
 
@@ -53,27 +53,12 @@ def label(controller):
     return LABELS.get(controller, controller)
 
 
-class Plane(NamedTuple):
-    """Where one AUV plane's signals are in a system: controller component and the plant's variables."""
-
-    component: str  # the controller component, whose u, sigma and e_hat are recorded
-    output: str  # the tracked output
-    reference: str  # its reference
-    rate: str  # the angular rate shown in the figures
-    lumped: str  # the lumped uncertainty e the controller's observer estimates
-
-
-PLANES = {
-    "diving": Plane("diving", "plant.z", "reference.z_r", "plant.q", "plant.e_z"),
-    "steering": Plane("steering", "plant.psi", "reference.psi_r", "plant.r", "plant.e_y"),
-}
-
 READINGS = {  # name: (text, controller parameter overrides, {component: parameter overrides})
     "default": ("archive readings: signDO K1 input domain, STA K3/K4 sigma domain, no fin limit", {}, {}),
     "sta-input": ("STA K3, K4 in the input domain (u_n = sign(SB) w)", {"sta": (("gain_domain", "input"),)}, {}),
     "sta-printed": ("STA K3, K4 as printed (u_n = w)", {"sta": (("gain_domain", "printed"),)}, {}),
     "signdo-sigma": ("signDO K1 in the sigma domain (u_n = (SB)^-1 w)", {"signdo": (("gain_domain", "sigma"),)}, {}),
-    "fin-saturation": ("plant fins clamped to +-0.349 rad", {}, {"plant": (("fin_saturation", True),)}),
+    "fin-saturation": (f"plant fins clamped to +-{nps_auv2.FIN_LIMIT:g} rad", {}, {"plant": (("fin_saturation", True),)}),
     "nominal": ("no current, no uncertainty (the reference is a trajectory of the nominal planes: the tracking "
                 "floor)", {},
                 {"plant": (("uncertainty", 0.0),), "current": (("profile_y", "none"), ("profile_z", "none"))}),
@@ -177,43 +162,7 @@ def plan_runs(mode):
 
 # --- the reference trajectories of the AUV systems ------------------------------------------------------
 
-def reference_defaults():
-    """{"heading": {...}, "depth": {...}}: the Reference FMU's default signal parameters (mode, offset,
-    amplitude, start_time, period, tau, omega, phase), from the FMU's description. The one place the report
-    reads them."""
-    defaults = registry.fmu("Reference").defaults()
-    keys = ("mode", "offset", "amplitude", "start_time", "period", "tau", "omega", "phase")
-    return {signal: {key: defaults[f"{signal}_{key}"] for key in keys} for signal in ("heading", "depth")}
-
-
-def _reference_parameters(system, signal):
-    """The signal's parameters in the system: the Reference FMU's defaults, overridden by the table's bindings."""
-    bound = dict(SYSTEMS[system].component("reference").parameters)
-    return {key: bound.get(f"{signal}_{key}", value) for key, value in reference_defaults()[signal].items()}
-
-
-def depth_steps(system, stop_time):
-    """[(time, level before, level after)] of the depth reference's switches up to stop_time.
-
-    A 'steps' or 'steps_limited' signal switches at start_time + k period between offset and offset + amplitude
-    (one switch only if period is 0); any other mode has no steps.
-    """
-    params = _reference_parameters(system, "depth")
-    if params["mode"] not in ("steps", "steps_limited"):
-        return []
-    switches, t, k = [], params["start_time"], 0
-    while t < stop_time:
-        before = params["offset"] + params["amplitude"] * (k % 2)
-        after = params["offset"] + params["amplitude"] * ((k + 1) % 2)
-        switches.append((t, before, after))
-        if params["period"] <= 0.0:
-            break
-        k += 1
-        t = params["start_time"] + k * params["period"]
-    return switches
-
-
 def reference_amplitudes():
     """Scale of each plane's reference: depth step height [m], heading amplitude [rad] (of the AUV systems)."""
-    return {"diving": abs(_reference_parameters("auv-slow-sta", "depth")["amplitude"]),
-            "steering": abs(_reference_parameters("auv-slow-sta", "heading")["amplitude"])}
+    return {"diving": abs(reference_parameters("auv-slow-sta", "depth")["amplitude"]),
+            "steering": abs(reference_parameters("auv-slow-sta", "heading")["amplitude"])}

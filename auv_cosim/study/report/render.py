@@ -7,9 +7,8 @@ from auv_cosim.study import metrics
 from auv_cosim.study.report.judge import (BETTER, CONVERGED, DETERIORATES, ESTIMATES, NOT_CONVERGED, PRECISE,
                                           SETTLING_SLACK, SMOOTHER, fmt, settings)
 from auv_cosim.study.report.plan import (BASELINE_CONTROLLERS, BENCHMARK_DISTURBANCES, PAPER_AUV_CURRENTS, PAPER_BENCHMARK_CURRENTS,
-                                         PAPER_CONTROLLERS, PLANES, READINGS, label, reference_amplitudes,
-                                         reference_defaults)
-from auv_cosim.study.report.run import AUV_TRANSIENT
+                                         PAPER_CONTROLLERS, READINGS, label, reference_amplitudes)
+from auv_cosim.study.run_metrics import AUV_TRANSIENT, PLANES, reference_defaults
 
 README_BEGIN = "<!-- report:begin -->"
 README_END = "<!-- report:end -->"
@@ -190,7 +189,7 @@ def _auv_section(results):
     rows.sort(key=lambda r: (r[0], r[1], r[3] != "default", r[3], -float(r[4]), r[2], -float(r[5])))
     return ["## AUV metrics", "",
             table_md(("current", "plane", "controller", "reading", "h [s]", "T [s]", "RMS error", "IAE", "max error",
-                      "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", "time |u| > 0.349",
+                      "settling [s]", "RMS u", "max u", "chatter RMS", "du sign ch./s", f"time |u| > {metrics.FIN_LIMIT:g}",
                       "RMS(e - e_hat)"), rows), ""]
 
 
@@ -212,7 +211,7 @@ def baseline_section(results):
             "Controllers of the scenario table that the paper does not have, under its currents and settings "
             "(default reading), next to the paper's controller with the lowest RMS tracking error on the same "
             "plane. No claim judges them.", "",
-            table_md(("current", "plane", "controller", "RMS error", "max u", "chatter RMS", "time |u| > 0.349"),
+            table_md(("current", "plane", "controller", "RMS error", "max u", "chatter RMS", f"time |u| > {metrics.FIN_LIMIT:g}"),
                      rows), ""]
 
 
@@ -251,7 +250,7 @@ def step_effect_section(results):
 
 
 def fin_saturation_section(results):
-    """What clamping the fins at +-0.349 rad changes, next to how far the free commands exceed it."""
+    """What clamping the fins at +-metrics.FIN_LIMIT changes, next to how far the free commands exceed it."""
     scenarios, controllers = results.mode.fin_saturation
     rows, imprecise_free, imprecise_clamped, total = [], 0, 0, 0
     for scenario in scenarios:
@@ -267,8 +266,8 @@ def fin_saturation_section(results):
                 rows.append((scenario, plane, label(controller), cell(results, free, plane, "u_max"),
                              cell(results, free, plane, "time_over_limit"), cell(results, free, plane, "tracking_rms"),
                              cell(results, clamped, plane, "tracking_rms"), fmt(relative)))
-    return ["## Fin saturation (+-0.349 rad)", "",
-            table_md(("current", "plane", "controller", "max|u| free [rad]", "time |u| > 0.349 (free)",
+    return [f"## Fin saturation (+-{metrics.FIN_LIMIT:g} rad)", "",
+            table_md(("current", "plane", "controller", "max|u| free [rad]", f"time |u| > {metrics.FIN_LIMIT:g} (free)",
                       "RMS error free", "RMS error clamped", "RMS error clamped / amplitude"), rows), "",
             f"- With the plant's fins clamped (controllers unchanged, so their integrators wind up), "
             f"{imprecise_clamped} of {total} plane runs do not track precisely (RMS error > {PRECISE:.0%} of the "

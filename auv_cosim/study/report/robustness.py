@@ -28,7 +28,8 @@ from auv_cosim.study import metrics
 from auv_cosim.study.report.fins import (ACCEPTANCE_AFTER, FINS_CONTROLLERS, STA_TARGETS, TARGETS, fins_system,
                                          run_on_engine)
 from auv_cosim.study.report.judge import fmt
-from auv_cosim.study.report.plan import PLANES, label
+from auv_cosim.study.report.plan import label
+from auv_cosim.study.run_metrics import PLANES
 
 CURRENT = "fast2"  # the -fins current of the sweep
 UNCERTAINTY = 0.2  # plant.uncertainty: the bound p of each coefficient's 1 + p U(-1, 1), (0, 1)

@@ -19,18 +19,12 @@ import numpy as np
 
 from auv_cosim import registry
 from auv_cosim.ssp.scenarios import SYSTEMS, with_parameters
-from auv_cosim.study import metrics
-from auv_cosim.study.report.plan import PLANES, Run, depth_steps
+from auv_cosim.study.report.plan import Run
+from auv_cosim.study.run_metrics import AUV_OUTPUTS, BENCHMARK_OUTPUTS, PLANES, benchmark_metrics, plane_metrics
 
-AUV_TRANSIENT = 5.0  # s: AUV metrics over t >= 5 s (observers start from zero)
 TRACE_POINTS = 8000  # samples per trace kept for the figures
 ZOOM = 0.5  # s of full-resolution control signal kept for the step-size figure
 
-BENCHMARK_OUTPUTS = ("plant.x1", "plant.x2", "plant.x3", "plant.e", "controller.u", "controller.sigma",
-                     "controller.e_hat")
-AUV_OUTPUTS = ("plant.psi", "plant.r", "plant.z", "plant.q", "plant.e_y", "plant.e_z", "reference.psi_r",
-               "reference.z_r", "steering.u", "steering.sigma", "steering.e_hat", "diving.u", "diving.sigma",
-               "diving.e_hat")
 
 
 # --- archives of the variants -------------------------------------------------------------------------
@@ -62,67 +56,6 @@ def _zoom(table, names, start):
     t = table["time"]
     mask = (t >= start) & (t <= start + ZOOM)
     return {name: np.ascontiguousarray(table[name][mask]) for name in ("time",) + tuple(names)}
-
-
-def benchmark_metrics(table, h):
-    """The benchmark row (scope "states"), everything over the last quarter of the run (section 3.2.4):
-    max_i |x_i|, RMS and max |u|, chattering, RMS(e - e_hat) and RMS(e) of the lumped disturbance e."""
-    t = table["time"]
-    quarter = t[0] + 0.75 * (t[-1] - t[0])
-    u = metrics.control(t, table["controller.u"], h, t_transient=quarter, limit=math.inf)
-    states = (table[f"plant.x{i}"] for i in (1, 2, 3))
-    return {"scope": "states", "last_quarter_max": metrics.last_quarter_max(t, *states),
-            "u_rms": u["u_rms"], "u_max": u["u_max"], "chatter_rms": u["chatter_rms"],
-            "du_sign_changes_per_s": u["du_sign_changes_per_s"], "u_variation_per_s": u["u_variation_per_s"],
-            "estimation_rms": metrics.estimation_error_rms(t, table["plant.e"], table["controller.e_hat"], quarter),
-            "e_rms": metrics.rms(table["plant.e"][t >= quarter])}
-
-
-def depth_settling(table, system, stop_time):
-    """{"settling_max", "settling_reference"}: the longest settling time of z and of z_r over the depth steps.
-
-    Each step is judged up to the next one (or the end). A step after which the smoothed
-    reference itself does not settle is left out; if z does not settle after a step that
-    is kept, settling_max is NaN.
-    """
-    t, z, z_r = table["time"], table[PLANES["diving"].output], table[PLANES["diving"].reference]
-    steps = depth_steps(system, stop_time)
-    output, reference = [], []
-    for k, (start, before, after) in enumerate(steps):
-        until = steps[k + 1][0] if k + 1 < len(steps) else None
-        own = metrics.settling_time(t, z_r, start, before, after, until=until)
-        if math.isnan(own):
-            continue
-        output.append(metrics.settling_time(t, z, start, before, after, until=until))
-        reference.append(own)
-    settled = output and not any(math.isnan(s) for s in output)
-    return {"settling_max": max(output) if settled else math.nan,
-            "settling_reference": max(reference) if reference else math.nan}
-
-
-def _columns(table):
-    """The column names of a recorded table (a numpy structured array, or a dict of arrays)."""
-    return table.dtype.names if hasattr(table, "dtype") else tuple(table)
-
-
-def plane_metrics(table, plane, system, h, stop_time):
-    """One AUV plane's row over t >= min(AUV_TRANSIENT, half the run): tracking RMS, IAE and max of
-    y - y_r, the control metrics of u (auv_cosim.study.metrics.control), RMS(e - e_hat) and RMS(e);
-    on the diving plane also the depth settling times (depth_settling)."""
-    component, output, reference, _, lumped = PLANES[plane]
-    t = table["time"]
-    transient = min(AUV_TRANSIENT, 0.5 * t[-1])
-    row = {"scope": plane}
-    track = metrics.tracking(t, table[output], table[reference], transient)
-    row.update({"tracking_rms": track["rms"], "tracking_iae": track["iae"], "tracking_max": track["max"]})
-    row.update(metrics.control(t, table[f"{component}.u"], h, transient))
-    estimate = f"{component}.e_hat"  # a controller without an observer (LQI) has none: no estimation metric
-    if estimate in _columns(table):
-        row["estimation_rms"] = metrics.estimation_error_rms(t, table[lumped], table[estimate], transient)
-    row["e_rms"] = metrics.rms(table[lumped][t >= transient])
-    if plane == "diving":
-        row.update(depth_settling(table, system, stop_time))
-    return row
 
 
 def _reduce(run, table, outputs):

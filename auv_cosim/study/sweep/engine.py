@@ -2,7 +2,7 @@
 
 Local (the default): distributed.LocalCluster(n_workers=N, threads_per_worker=1, processes=True),
 N the machine's cores: pythonfmu FMUs run Python under the host's GIL, so threads give no
-speed-up and processes do (measured, /work/shared/design/sweeps-on-dask.md section 3). A
+speed-up and processes do (measured, docs/design/sweeps-on-dask.md section 3). A
 cluster: Engine(scheduler="tcp://HOST:8786") connects to `dask scheduler`, whose workers are
 `dask worker tcp://HOST:8786 --nthreads 1` (same Python environment and auv-cosim on every node).
 

@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from auv_cosim.study.report.plan import PLANES
-from auv_cosim.study.report.run import AUV_OUTPUTS, BENCHMARK_OUTPUTS, benchmark_metrics, plane_metrics
+from auv_cosim.study.run_metrics import PLANES
+from auv_cosim.study.run_metrics import AUV_OUTPUTS, BENCHMARK_OUTPUTS, benchmark_metrics, plane_metrics
 
 CONTROL = ("u_rms", "u_max", "chatter_rms", "du_sign_changes_per_s", "u_variation_per_s")
 BENCHMARK_METRICS = ("last_quarter_max",) + CONTROL + ("estimation_rms", "e_rms")  # benchmark_metrics' keys

@@ -1,6 +1,6 @@
 """The runs of a sweep: which values each run gets, and its seed, fixed by its index alone.
 
-Seeds (numpy SeedSequence, /work/shared/design/sweeps-on-dask.md section 4.2): run i draws from
+Seeds (numpy SeedSequence, docs/design/sweeps-on-dask.md section 4.2): run i draws from
 its own stream, the child SeedSequence(root, spawn_key=(i,)) (the i-th child that
 SeedSequence(root).spawn(n) gives, for any n >= i + 1); its seed, the value a `seed`
 distribution passes to an FMU, is that child's first 32-bit word mapped into [1, 2^31 - 1]

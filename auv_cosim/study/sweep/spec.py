@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_cosim.ssp.reader import SspError
+from auv_cosim.ssp_format.reader import SspError
 
 INT32 = (-2**31, 2**31 - 1)  # an FMI 2.0 Integer is a C int
 KINDS = {"uniform": 2, "normal": 2, "grid": 3, "choice": None, "seed": 0}  # distribution -> number of arguments

@@ -8,7 +8,7 @@ per run). A task, run_chunk, runs Jobs one after the other on a Session of the p
 takes its own Session from the plugin's pool, so two tasks never share an instance (with
 --nthreads 1, the recommended setting, there is one Session per system and worker).
 
-Rules measured in /work/shared/design/sweeps-on-dask.md section 3: pythonfmu imports an FMU's
+Rules measured in docs/design/sweeps-on-dask.md section 3: pythonfmu imports an FMU's
 slave module once per process and the first import wins, so a worker never runs two builds
 of one FMU (refused here by its GUID: restart the workers after a rebuild); FMU objects are
 ctypes handles and never leave the process; the task functions live in this installed module.

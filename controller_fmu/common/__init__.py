@@ -1,0 +1,1 @@
+"""Pieces that several components of this side share (each module names its users)."""

@@ -1,0 +1,28 @@
+/*
+ * SignDoSmc: SMC (16) with the sign(sigma) disturbance observer (21), u_n = -K1 sign(sigma) in the gain
+ * domain gain_domain; no integrator, so with u_saturation the clamp alone suffices (no anti-windup).
+ * controller_fmu/sign_do_smc/fmu.py in C; the law is in sliding_mode.c.
+ */
+#include "fmu_variables.h"
+#include "sliding_mode.h"
+
+const size_t model_state_size = sizeof(SlidingMode);
+
+int model_build(void *state, const Values *p, Message *message)
+{
+    SlidingMode *smc = state;
+    if (sliding_mode_build(smc, p, 0, message))
+        return 1;
+    sign_do_build(&smc->observer, real_value(p, VR_K1), string_value(p, VR_gain_domain), smc->sb);
+    return 0;
+}
+
+int model_start(void *state, double t0, const double *inputs, double *outputs, Message *message)
+{
+    return sliding_mode_start(state, t0, inputs, outputs, message);
+}
+
+int model_step(void *state, double t, double h, const double *inputs, double *outputs, Message *message)
+{
+    return sliding_mode_step(state, t, h, inputs, outputs, message);
+}
