@@ -52,6 +52,42 @@ def two_workers(fmu_dir, tmp_path_factory):
     return result, out
 
 
+# --- the distributions' bounds (spec.py's docstring: uniform a < b, normal sigma > 0, grid a < b and n >= 2,
+# choice at least one value), each refused by name at its boundary and accepted just inside it ---------------
+
+def _refused(text, kind="Real"):
+    with pytest.raises(SweepError) as caught:
+        parse_vary(text, kind)
+    return str(caught.value)
+
+
+def test_uniform_needs_a_below_b():
+    assert parse_vary("a.x=uniform(0.2,0.2000001)", "Real").arguments == (0.2, 0.2000001)
+    assert "uniform(a,b) needs a < b, got a = 0.2, b = 0.2" in _refused("a.x=uniform(0.2,0.2)")
+    assert "uniform(a,b) needs a < b, got a = 0.3, b = 0.1" in _refused("a.x=uniform(0.3,0.1)")
+
+
+def test_normal_needs_a_positive_sigma():
+    assert parse_vary("a.x=normal(1,1e-9)", "Real").arguments == (1.0, 1e-9)
+    assert "normal(mu,sigma) needs sigma > 0, got sigma = 0" in _refused("a.x=normal(1,0)")
+    assert "normal(mu,sigma) needs sigma > 0, got sigma = -1" in _refused("a.x=normal(1,-1)")
+
+
+def test_grid_needs_a_below_b_and_two_points():
+    assert parse_vary("a.x=grid(0,1,2)", "Real").arguments == (0.0, 1.0)
+    assert parse_vary("a.n=grid(1,3,3)", "Integer").arguments == (1, 2, 3)
+    assert "grid(a,b,n) needs n >= 2 points, got n = 1" in _refused("a.x=grid(0,1,1)")
+    assert "the number of grid points 0 must be at least 1" in _refused("a.x=grid(0,1,0)")
+    assert "grid(a,b,n) needs a < b, got a = 0.5, b = 0.5" in _refused("a.x=grid(0.5,0.5,3)")
+    assert "grid(a,b,n) needs a < b, got a = 1, b = 0" in _refused("a.x=grid(1,0,3)")
+
+
+def test_choice_needs_at_least_one_value():
+    assert parse_vary("a.x=choice(0.5)", "Real").arguments == (0.5,)
+    for text in ("a.x=choice()", "a.x=choice", "a.x=choice(1,,2)", "a.x=choice( )"):
+        assert "choice(v1,v2,...) needs at least one value and no empty one" in _refused(text), text
+
+
 # --- sampling -------------------------------------------------------------------------------------------
 
 def test_a_runs_stream_is_the_spawned_child_of_its_index_whatever_the_number_of_runs():
@@ -225,6 +261,7 @@ BAD = [
     (["--vary", "plant.uncertainty=triangle(0,1)"], "is not a distribution"),
     (["--vary", "plant.uncertainty"], "expected COMPONENT.PARAMETER=DIST"),
     (["--vary", "plant.uncertainty=grid(0,1,-3)"], "the number of grid points -3 must be at least 1"),
+    (["--vary", "plant.uncertainty=grid(0,0.3,1)"], "grid(a,b,n) needs n >= 2 points, got n = 1"),
     (["--runs", "-2"], "--runs -2 must be at least 1"),
     (["--keep-traces", "-1"], "--keep-traces -1 must be at least 0"),
     (["--workers", "0"], "--workers 0 must be at least 1"),

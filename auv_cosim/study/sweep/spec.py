@@ -4,7 +4,8 @@
     uniform(a,b)        a < b; a Real drawn uniformly in [a, b)
     normal(mu,sigma)    sigma > 0; a Real drawn from N(mu, sigma^2)
     choice(v1,v2,...)   one of the values (of the parameter's type: numbers, true/false, text)
-    grid(a,b,n)         n >= 1 evenly spaced values from a to b (numpy.linspace; whole numbers on an Integer)
+    grid(a,b,n)         a < b, n >= 2; n evenly spaced values from a to b (numpy.linspace; whole numbers on an
+                        Integer)
     seed                the run's own seed (an Integer parameter such as plant.uncertainty_seed; see sampling)
 --spec METRIC<=VALUE (also <, >=, >): a run is within spec when every spec holds.
 --metrics NAME: a metric of the report's metrics.csv (auv_cosim.study.report.render.METRIC_COLUMNS) for
@@ -119,8 +120,13 @@ def _typed(text, kind, where):
 
 
 def _grid(arguments, kind, where):
+    """The n values of grid(a,b,n), a < b and n >= 2 (fewer points, or a < b not holding, is no grid)."""
     a, b = (_number(x, where) for x in arguments[:2])
+    if not a < b:
+        raise SweepError(f"{where}: grid(a,b,n) needs a < b, got a = {a:g}, b = {b:g}")
     n = count(arguments[2].strip(), f"{where}: the number of grid points", 1)
+    if n < 2:
+        raise SweepError(f"{where}: grid(a,b,n) needs n >= 2 points, got n = {n}")
     values = [float(v) for v in np.linspace(a, b, n)]
     if kind == "Integer":
         return tuple(_typed(repr(v), "Integer", where) for v in values)
