@@ -190,13 +190,65 @@ def test_resume_runs_only_what_the_table_lacks(two_workers, fmu_dir, tmp_path):
     out.mkdir()
     shutil.copy(result.table.parent / "sweep.json", out / "sweep.json")
     lines = result.table.read_text().splitlines(keepends=True)
-    # runs 0..4 finished; run 5 was cut off while its row was written; 6 and 7 never ran
-    (out / "results.csv").write_text("".join(lines[:6]) + lines[6][:25])
+    # runs 0..4 finished; run 5 was cut off inside its last cell (wall_s) while its row was written; 6 and 7
+    # never ran
+    assert lines[6].endswith("\n") and len(lines[6].rsplit(",", 1)[1]) > 3
+    (out / "results.csv").write_text("".join(lines[:6]) + lines[6][:-3])
     again = sweep(SYSTEM, workers=1, **options(fmu_dir, out))
     assert again.skipped == 5 and again.runs == 8
     assert rows(again.table) == rows(result.table)
     kept = [r["wall_s"] for r in rows(again.table, drop=())][:5]
     assert kept == [r["wall_s"] for r in rows(result.table, drop=())][:5]  # not run again
+
+
+# results.csv as its format is documented (auv_cosim.study.sweep.table): system, run, the varied values, seed,
+# the metrics, status (ok or failed), error, wall_s; every row ends with a newline
+HEADER = "system,run,plant.uncertainty,plant.fin_saturation,plant.uncertainty_seed,seed,diving.u_max,status,error,wall_s\n"
+COMPLETE = ["auv-slow-sta,0,0.1,true,3,11,0.25,ok,,0.5\n", "auv-slow-sta,1,1.5,false,4,12,,failed,bad value,0.25\n"]
+VARIED = {"plant.uncertainty": "Real", "plant.fin_saturation": "Boolean", "plant.uncertainty_seed": "Integer"}
+
+
+def _table(path, text):
+    from auv_cosim.study.sweep.table import ResultsTable
+
+    path.write_text(text)
+    return ResultsTable(path, VARIED, ["diving.u_max"], ["auv-slow-sta"])
+
+
+@pytest.mark.parametrize("cut", range(1, len("ok,,0.75\n")))
+def test_a_last_row_cut_anywhere_in_its_tail_is_not_done(tmp_path, cut):
+    """The third row loses its last `cut` characters: its newline, then digits of wall_s, then its status."""
+    row = "auv-slow-sta,2,0.2,true,5,13,0.5,ok,,0.75\n"
+    table = _table(tmp_path / "results.csv", HEADER + "".join(COMPLETE) + row[:-cut])
+    assert [table.done("auv-slow-sta", run) for run in range(3)] == [True, True, False]
+
+
+def test_a_row_counts_only_when_every_cell_parses_and_its_status_is_known(tmp_path):
+    broken = ["auv-slow-sta,2,0.2,true,5,13,0.5,running,,0.75\n",  # status neither ok nor failed
+              "auv-slow-sta,3,0.2,true,5,13,0.5,ok,,\n",  # no wall time
+              "auv-slow-sta,4,0.2,true,5,13,0.5,ok,,-1.0\n",  # a negative wall time
+              "auv-slow-sta,5,0.2,true,5,13,0.5x,ok,,0.75\n",  # a metric that is no number
+              "auv-slow-sta,6,abc,true,5,13,0.5,ok,,0.75\n",  # a Real parameter that is no number
+              "auv-slow-sta,7,0.2,maybe,5,13,0.5,ok,,0.75\n",  # a Boolean that is not true or false
+              "auv-slow-sta,8,0.2,true,5.5,13,0.5,ok,,0.75\n",  # an Integer that is not whole
+              "auv-slow-sta,9,0.2,true,5,,0.5,ok,,0.75\n",  # no seed
+              "auv-slow-sta,10,0.2,true,5,13,0.5,ok,0.75\n",  # a cell missing
+              "auv-slow-sta,11,0.2,true,5,13,0.5,ok,,0.75,1\n"]  # a cell too many
+    table = _table(tmp_path / "results.csv", HEADER + "".join(COMPLETE + broken))
+    assert [run for run in range(12) if table.done("auv-slow-sta", run)] == [0, 1]
+
+
+def test_a_cut_row_is_written_again_once(tmp_path):
+    """The run of a cut row is added again: the finished table holds every run once, each row complete."""
+    path = tmp_path / "results.csv"
+    table = _table(path, HEADER + "".join(COMPLETE) + "auv-slow-sta,2,0.2,true,5,13,0.5,ok,,0.7")
+    assert not table.done("auv-slow-sta", 2)
+    table.add({"system": "auv-slow-sta", "run": 2, "plant.uncertainty": 0.2, "plant.fin_saturation": True,
+               "plant.uncertainty_seed": 5, "seed": 13, "diving.u_max": 0.5, "status": "ok", "error": "",
+               "wall_s": 0.75})
+    table.finish()
+    assert path.read_text() == HEADER + "".join(COMPLETE) + "auv-slow-sta,2,0.2,true,5,13,0.5,ok,,0.75\n"
+    assert all(_table(path, path.read_text()).done("auv-slow-sta", run) for run in range(3))
 
 
 # --- a real scheduler and worker ------------------------------------------------------------------------

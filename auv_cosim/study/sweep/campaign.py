@@ -177,7 +177,7 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
         systems, vary, sampling, runs, seed, stop_time, metrics, out, specs, fmus_dir)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    table = ResultsTable(out / TABLE, [v.name for v in varies], columns, [s.name for s in checked])
+    table = ResultsTable(out / TABLE, {v.name: v.type for v in varies}, columns, [s.name for s in checked])
     (out / SETTINGS).write_text(json.dumps(settings, indent=1) + "\n")
     todo = [(s, sample) for s in checked for sample in drawn if not table.done(s.name, sample.index)]
     skipped = len(checked) * len(drawn) - len(todo)
