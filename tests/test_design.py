@@ -13,7 +13,8 @@ from scipy.optimize import brentq
 from auv_cosim.cli import main
 from auv_cosim.design.lqi import INTEGRAL_TIME, bryson_weights, lqi_gains
 from auv_cosim.design.parameter_set import bind, read_parameter_set, write_parameter_set
-from auv_cosim.design.rule import plane_design
+from auv_cosim.design.errors import DesignError
+from auv_cosim.design.rule import mismatches, plane_design, specify
 from auv_cosim.design.surface import sliding_surface
 from auv_cosim.master import simulate
 from auv_cosim.plant_fmu import nps_auv2
@@ -268,3 +269,73 @@ def test_the_parameter_set_binds_into_a_system_the_master_runs(designs, fmu_dir,
     depth = Signal("steps_limited", amplitude=-2.0, start_time=10.0, period=40.0, rate_limit=0.2,
                    acceleration_limit=0.025, jerk_time=1.0)
     assert result["reference.z_r"][-1] == pytest.approx(depth.derivatives(14.0)[0], abs=1e-12)
+
+
+# --- the verdict, part by part (point 6 of auv_cosim.design.rule and the margin of given poles) -----------------
+# On the nominal diving plane (no uncertainty: S dA = 0, S db = 0) with a reference of negligible limits
+# (delta_ff ~ 1e-8 rad), point 6 needs exactly |d|max of fin angle and |d'|max of fin rate: each case below
+# fails one part alone, or fits every part just inside its bound. The poles are given, inside the bandwidth
+# the rule allows with the 0.1 s fin lag (checked on the closed-form loop), so the margin holds unless a case
+# breaks it.
+STILL = dict(plane="diving", reference_rate=1e-9, reference_acceleration=1e-9, reference_jerk=1e-9)
+SLOW_POLES, FAST_POLES = (-0.5, -0.5), (-0.66, -0.66)  # rad/s: the rule's w_s is about 0.6
+ANGLE, RATE, MARGIN = ("the reference and the disturbance need", "the disturbance needs the fin to move at",
+                       "the u_eq + UDE loop has")
+
+
+def _verdict(**case):
+    """The problems of the design of the still-reference diving plane, each named by the part it is about."""
+    problems = plane_design(**STILL, **case).problems
+    parts = [part for part in (ANGLE, RATE, MARGIN) for problem in problems if problem.startswith(part)]
+    assert len(parts) == len(problems), problems
+    return parts
+
+
+def test_the_poles_of_these_cases_keep_or_break_the_margin_of_the_closed_form_loop():
+    a = np.array(diving_matrices()[0])
+    assert _phase_margin(_ude_loop(a, -SLOW_POLES[0])) > 55.0 + 1.0
+    assert _phase_margin(_ude_loop(a, -FAST_POLES[0])) < 55.0 - 1.0
+    assert _phase_margin(_ude_loop(a, -SLOW_POLES[0], lag=0.15)) < 55.0 - 1.0  # a slower fin: the same poles fail
+
+
+@pytest.mark.parametrize("fin_rate", [0.2, 0.52])  # rad/s: below and above the 0.349 rad fin limit's number
+def test_a_design_just_inside_every_bound_fits(fin_rate):
+    assert _verdict(disturbance=0.99 * FIN_LIMIT, disturbance_rate=0.99 * fin_rate, fin_rate=fin_rate,
+                    poles=SLOW_POLES) == []
+
+
+def test_only_the_angle_fails_when_the_fin_angle_needed_passes_the_fin_limit():
+    assert _verdict(disturbance=1.01 * FIN_LIMIT, disturbance_rate=0.5 * FIN_RATE, poles=SLOW_POLES) == [ANGLE]
+
+
+def test_only_the_rate_fails_when_the_fin_rate_needed_passes_the_rate_limit():
+    """A 0.2 rad/s fin: 0.202 rad/s needed is beyond its rate limit, though below the fin limit's 0.349."""
+    assert _verdict(disturbance=0.5 * FIN_LIMIT, disturbance_rate=1.01 * 0.2, fin_rate=0.2, poles=SLOW_POLES) == [RATE]
+
+
+def test_only_the_margin_fails_with_poles_too_fast_or_a_fin_too_slow_for_them():
+    assert _verdict(disturbance=0.5 * FIN_LIMIT, disturbance_rate=0.5 * FIN_RATE, poles=FAST_POLES) == [MARGIN]
+    assert _verdict(disturbance=0.5 * FIN_LIMIT, disturbance_rate=0.5 * FIN_RATE, poles=SLOW_POLES,
+                    fin_lag=0.15) == [MARGIN]
+
+
+# --- a plant whose fins act the other way (point 4: e = S (dA x + db delta) + d needs 1 + S db > 0) --------------
+
+def _given(b_scale):
+    """The diving plane given by (A, b), with one perturbed plant (p' = 0.5) whose fin column is b_scale b."""
+    a, b = (np.array(m) for m in diving_matrices())
+    return dict(plane="given", a=a, b=b, plants=((0.5, a, b_scale * b),), uncertainty=0.5, reference_rate=0.2,
+                reference_acceleration=0.025, reference_jerk=0.025, poles=SLOW_POLES)
+
+
+@pytest.mark.parametrize("b_scale, value", [(-1.0, "-1"), (0.0, "0")])  # S b_p = b_scale: 1 + S db = b_scale
+def test_a_plant_whose_fins_act_the_other_way_is_refused_by_name(b_scale, value):
+    with pytest.raises(DesignError) as refused:
+        plane_design(**_given(b_scale))
+    assert str(refused.value) == f"the plant at p' = 0.5 has 1 + S db = {value}: its fins act the other way"
+
+
+def test_a_plant_with_weak_fins_that_still_act_the_right_way_is_designed_for():
+    spec = specify(**_given(0.01))
+    (plant,) = mismatches(spec, sliding_surface(spec.a, spec.b, SLOW_POLES))
+    assert 1.0 + plant.s_db == pytest.approx(0.01, abs=1e-12)

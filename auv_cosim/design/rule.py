@@ -329,7 +329,8 @@ class Mismatch:
 
 
 def mismatches(spec, surface):
-    """Mismatch of every plant; DesignError if one acts through the tracked state (unbounded) or reverses b."""
+    """Mismatch of every plant; DesignError if one acts through the tracked state (unbounded) or its fins act the other way
+    (1 + S db <= 0)."""
     s = np.array(surface)
     found = []
     for p, a_p, b_p in spec.plants:
@@ -337,8 +338,9 @@ def mismatches(spec, surface):
         if abs(s_da[-1]) > 1e-12 * max(1.0, np.max(np.abs(s @ spec.a))):
             raise DesignError(f"the plant at p' = {p:g} has S dA_3 = {s_da[-1]:.3g}: its mismatch acts through the "
                               "tracked state, whose range the reference does not bound")
-        if not 1.0 + s_db > 0.0:
-            raise DesignError(f"the plant at p' = {p:g} has 1 + S db = {1.0 + s_db:.3g}: its fins act the other way")
+        effectiveness = float(s @ b_p)  # 1 + S db, as S b = 1; computed so, a plant without fins gives 0 exactly
+        if not effectiveness > 0.0:
+            raise DesignError(f"the plant at p' = {p:g} has 1 + S db = {effectiveness:.3g}: its fins act the other way")
         found.append(Mismatch(p, tuple(float(v) for v in s_da[:-1]), s_db))
     return tuple(found)
 
@@ -435,11 +437,12 @@ def design(spec):
         w = sliding_bandwidth(spec)
         poles = (-w, -w)
     smc = smc_gains(spec.a, spec.b, poles)
+    plants = mismatches(spec, smc.surface)  # a plant the rule cannot design for is refused before the searches
     margins = smc_margins(spec, smc)
     lqi = lqi_design(spec)
     margins["LQI"] = lqi_margin(spec, lqi)
     needs = reference_needs(spec.a, spec.b, spec.reference)
-    b = budget(spec, needs, mismatches(spec, smc.surface))
+    b = budget(spec, needs, plants)
     sta_l = spec.margin * b.lumped_rate
     return PlaneDesign(spec, smc, spec.margin * b.lumped, sta_l, LEVANT_K3 * math.sqrt(sta_l), LEVANT_K4 * sta_l,
                        lqi, margins, b, _problems(spec, margins, b))
