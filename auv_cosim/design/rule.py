@@ -329,8 +329,8 @@ class Mismatch:
 
 
 def mismatches(spec, surface):
-    """Mismatch of every plant; DesignError if one acts through the tracked state (unbounded) or its fins act the other way
-    (1 + S db <= 0)."""
+    """Mismatch of every plant; DesignError if one acts through the tracked state (unbounded) or its fins act the
+    other way (1 + S db <= 0)."""
     s = np.array(surface)
     found = []
     for p, a_p, b_p in spec.plants:
