@@ -58,7 +58,8 @@ def better(current, plane):
 
 def deteriorates(current, plane, controller):
     """"deteriorates" under a fast current: its RMS tracking error there and under the slow current (49)."""
-    return ">=", {("auv", current, controller, plane, "tracking_rms"), ("auv", "slow", controller, plane, "tracking_rms")}
+    return ">=", {("auv", current, controller, plane, "tracking_rms"),
+                  ("auv", "slow", controller, plane, "tracking_rms")}
 
 
 def converges(disturbance, controller):

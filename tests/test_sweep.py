@@ -203,7 +203,8 @@ def test_resume_runs_only_what_the_table_lacks(two_workers, fmu_dir, tmp_path):
 
 # results.csv as its format is documented (auv_cosim.study.sweep.table): system, run, the varied values, seed,
 # the metrics, status (ok or failed), error, wall_s; every row ends with a newline
-HEADER = "system,run,plant.uncertainty,plant.fin_saturation,plant.uncertainty_seed,seed,diving.u_max,status,error,wall_s\n"
+HEADER = ("system,run,plant.uncertainty,plant.fin_saturation,plant.uncertainty_seed,seed,diving.u_max,status,error,"
+          "wall_s\n")
 COMPLETE = ["auv-slow-sta,0,0.1,true,3,11,0.25,ok,,0.5\n", "auv-slow-sta,1,1.5,false,4,12,,failed,bad value,0.25\n"]
 VARIED = {"plant.uncertainty": "Real", "plant.fin_saturation": "Boolean", "plant.uncertainty_seed": "Integer"}
 
