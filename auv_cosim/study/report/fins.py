@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_cosim import registry
 from auv_cosim.design.parameter_set import read_parameter_set
 from auv_cosim.vehicle import nps_auv2
 from auv_cosim.ssp.scenarios import FINS_CURRENT_PEAK, SYSTEMS, fins_design_path, sinusoid_text, fins_current, \
@@ -89,7 +90,7 @@ def _raw_columns(system, plane):
 def recorded_outputs(run):
     """The paper's AUV outputs the system has, its fins' angles and saturation flags, the raw demand's parts."""
     system = SYSTEMS[run.system]
-    has_observer = system.component("diving").fmu != "LqiController"
+    has_observer = "e_hat" in {v.name for v in registry.fmu(system.component("diving").fmu).outputs}
     paper = tuple(name for name in AUV_OUTPUTS if has_observer or not name.endswith((".sigma", ".e_hat")))
     return paper + sum(FINS.values(), ()) + sum((_raw_columns(system, plane) for plane in PLANES), ())
 
