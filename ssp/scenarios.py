@@ -380,7 +380,7 @@ def bind_design(system, path, name):
     controller component on the set's plane gets the group its controller's design hook names, the Reference
     the set's reference group. DesignError if the set designs none of the system's controllers."""
     from auv_cosim.design.errors import DesignError
-    from auv_cosim.design.parameter_set import REFERENCE_GROUP, read_parameter_set
+    from auv_cosim.design.parameter_set import PLANT_GROUP, REFERENCE_GROUP, read_parameter_set
 
     plane, groups = read_parameter_set(path)
     overrides = {c.name: groups[CONTROLLERS[c.controller].design] for c in system.components
@@ -391,7 +391,10 @@ def bind_design(system, path, name):
     reference = [c.name for c in system.components if c.fmu == "Reference"]
     if REFERENCE_GROUP in groups and reference:
         overrides[reference[0]] = groups[REFERENCE_GROUP]
-    return with_parameters(system, overrides, name)
+    plant = [c.name for c in system.components if c.name == "plant"]
+    if PLANT_GROUP in groups and plant:  # the fin the controllers clip for, so that the plant stops there too
+        overrides["plant"] = groups[PLANT_GROUP]
+    return check_fin_stop(with_parameters(system, overrides, name))
 
 
 def with_parameters(system, overrides, name):
@@ -419,8 +422,6 @@ def with_parameters(system, overrides, name):
 # plane): the table reads them and never designs at import (a design takes about 1 s).
 FINS_DESIGNS = Path(__file__).resolve().parent / "designs"
 FINS_CURRENT_PEAK = 0.175  # rad of equivalent fin: max |d| of every -fins current, half of the 0.349 rad fins
-FINS_ACTUATOR = (("fin_actuator", True), ("fin_limit", nps_auv2.FIN_LIMIT),  # 0.349 rad (20 deg)
-                 ("fin_rate_limit", FIN_RATE_LIMIT), ("fin_time_constant", FIN_TIME_CONSTANT))  # 0.52 rad/s, 0.1 s
 FINS_CONTROLLER_OPTIONS = {"ude": (("anti_windup", True),), "sta": (("anti_windup", True), ("discretisation",
                                                                                              "implicit"))}
 FINS_FITS = "verdict: fits the fins"  # the verdict line of a design that fits (auv_cosim.design.text)
@@ -468,6 +469,35 @@ def design_group(groups, current, plane, controller):
                          f"add it to auv_cosim.design.parameter_set.DESIGN_GROUPS and write the designs with "
                          "python -m auv_cosim.ssp.fin_designs")
     return groups[group]
+
+
+def fin_stop(designs, current):
+    """The plant's fin actuator of a system bound to the designs {plane: groups} of a design current: their
+    "plant" group (auv_cosim.design.parameter_set), the one specification of the fin's stop, rate and lag. The
+    planes' designs must be for the same fin, and every controller group must clip at that fin's stop (u_limit =
+    fin_limit); a mismatch is refused by name."""
+    plants = {plane: groups.get("plant") for plane, groups in designs.items()}
+    for plane, plant in plants.items():
+        if plant is None:
+            raise TableError(f"{fins_design_path(current, plane, '.ssv')} has no 'plant' group (the fin it is "
+                             "designed for): write the designs with python -m auv_cosim.ssp.fin_designs")
+    (first, fin), *others = plants.items()
+    for plane, other in others:
+        if other != fin:
+            raise TableError(f"the {first} and {plane} designs of {current!r} are for different fins: {fin} and {other}")
+    return fin
+
+
+def check_fin_stop(system):
+    """The system itself, if every controller that clips its command (u_limit bound) clips where the plant's fins
+    stop (fin_limit bound); TableError naming both otherwise."""
+    plant = dict(system.component("plant").parameters) if "plant" in {c.name for c in system.components} else {}
+    for component in system.components:
+        limit = dict(component.parameters).get("u_limit")
+        if limit is not None and "fin_limit" in plant and limit != plant["fin_limit"]:
+            raise TableError(f"system {system.name}: {component.name}.u_limit = {limit!r} rad, but plant.fin_limit = "
+                             f"{plant['fin_limit']!r} rad: the controller would clip at another angle than the fin stops")
+    return system
 
 
 def _fins_groups(current, plane):
@@ -519,12 +549,12 @@ def _fins(current, controller):
     bias, amplitude, omega, phase = fins_current(current)
     sine = {f"{key}_{tag}": value for tag in ("y", "z") for key, value in
             (("profile", "sine"), ("bias", bias), ("amplitude", amplitude), ("omega", omega), ("phase", phase))}
-    overrides = {"plant": dict(FINS_ACTUATOR) | surfaces, "current": sine,
+    overrides = {"plant": fin_stop(groups, current) | surfaces, "current": sine,
                  "reference": groups["diving"]["reference"],
                  "steering": design_group(groups["steering"], current, "steering", controller) | options,
                  "diving": design_group(groups["diving"], current, "diving", controller) | options}
     system = with_parameters(_auv(current, controller), overrides, f"auv-{current}-{controller}-fins")
-    return replace(system, summary=_fins_summary(current, controller))
+    return check_fin_stop(replace(system, summary=_fins_summary(current, controller)))
 
 
 def _fins_table():
@@ -546,7 +576,6 @@ def _fins_table():
 NPSAUV_EXPERIMENT = (0.0, 100.0, 1e-3)  # (start, stop, step) [s]: the -fins systems' horizon and step
 NPSAUV_BEAM_SPEED = 0.5  # m/s: a typical ocean current (0.1-1 m/s), flowing east, across a vehicle heading north
 NPSAUV_PAPER_SCALE = NPSAUV_BEAM_SPEED / PROFILES["fast1"][1]  # (50) 2.5 sin(t + pi/2), read in m/s, to 0.5 m/s
-NPSAUV_PLANT = FINS_ACTUATOR  # the -fins systems' fin actuator: 0.349 rad stops, 0.52 rad/s, 0.1 s lag, per fin
 
 
 @dataclass(frozen=True)
@@ -625,7 +654,8 @@ def _npsauv(current, controller):
     entry = NPSAUV_CURRENTS[current]
     groups = {plane: _fins_groups(entry.design, plane) for plane in ("steering", "diving")}
     controllers = dict(zip(("steering", "diving"), NPSAUV_CONTROLLERS[controller]))
-    components = [Component("plant", "NpsAuv", NPSAUV_PLANT), Component("current", "OceanCurrent", entry.parameters),
+    plant = tuple(fin_stop(groups, entry.design).items())  # the -fins designs' fin actuator, on every fin
+    components = [Component("plant", "NpsAuv", plant), Component("current", "OceanCurrent", entry.parameters),
                   Component("reference", "Reference", tuple(groups["diving"]["reference"].items()))]
     connections = []
     for plane, fin, reference_states in (("steering", "delta_r", STEERING_STATES), ("diving", "delta_s", DIVING_STATES)):
@@ -638,8 +668,8 @@ def _npsauv(current, controller):
         connections.append((plane, "u", "plant", fin))
     connections += [("current", name, "plant", name) for name in ("Vc", "beta_c", "wc")]
     start, stop, step = NPSAUV_EXPERIMENT
-    return System(f"npsauv-{current}-{controller}", "npsauv", current, tuple(components), tuple(connections), start,
-                  stop, step, summary=_npsauv_summary(current, controller))
+    return check_fin_stop(System(f"npsauv-{current}-{controller}", "npsauv", current, tuple(components),
+                                 tuple(connections), start, stop, step, summary=_npsauv_summary(current, controller)))
 
 
 def _npsauv_table():

@@ -18,6 +18,10 @@ whose ``name`` is the designed plane ("steering" or "diving"). Each parameter is
 - the group "reference", for the Reference component: <signal>_mode = "steps_limited" and the
   limits the design assumed, <signal>_rate_limit, <signal>_acceleration_limit and <signal>_jerk_time
   (= acceleration / jerk), signal "heading" for the steering plane, "depth" for diving.
+- the group "plant", for the plant component: the fin the design is for, fin_actuator = true, fin_limit [rad],
+  fin_rate_limit [rad/s], fin_time_constant [s] (the AuvPlant's and NpsAuv's names), so that the plant's stop and
+  the controllers' u_limit come from one specification and a system bound to the set cannot clip at one angle
+  onto a fin that stops at another.
 Reals carry the unit of their FMU variable, defined in the set's ``ssv:Units``.
 
 An SSP binding cannot pick one group out of a set, so auv_cosim.ssp.scenarios.bind_design does it: for each
@@ -35,6 +39,8 @@ from auv_cosim.design.rule import SIGNALS
 from auv_cosim.ssp_format.reader import NS
 
 REFERENCE_GROUP = "reference"
+PLANT_GROUP = "plant"
+PLANT_FMU = "AuvPlant"  # whose variables (names, units) the plant group declares; NpsAuv's fin has the same
 SCHEMA = "SystemStructureParameterValues.xsd"
 SAFE_XML = dict(resolve_entities=False, no_network=True, load_dtd=False)
 
@@ -74,17 +80,25 @@ def reference_parameters(design):
             (f"{signal}_jerk_time", limits.acceleration / limits.jerk)]
 
 
+def plant_parameters(design):
+    """The plant's fin actuator the design is for: on, with the specification's stop, rate and lag."""
+    spec = design.spec
+    return [("fin_actuator", True), ("fin_limit", spec.fin_limit), ("fin_rate_limit", spec.fin_rate),
+            ("fin_time_constant", spec.fin_lag)]
+
+
 def parameter_groups(design):
-    """{group: [(variable, value)]}: every group of DESIGN_GROUPS, and the reference."""
+    """{group: [(variable, value)]}: every group of DESIGN_GROUPS, the reference and the plant."""
     groups = {group: parameters(design) for group, (_, parameters) in DESIGN_GROUPS.items()}
     reference = reference_parameters(design)
     if reference:
         groups[REFERENCE_GROUP] = reference
+    groups[PLANT_GROUP] = plant_parameters(design)
     return groups
 
 
 def _fmu_of(group):
-    return "Reference" if group == REFERENCE_GROUP else DESIGN_GROUPS[group][0]
+    return {REFERENCE_GROUP: "Reference", PLANT_GROUP: PLANT_FMU}.get(group) or DESIGN_GROUPS[group][0]
 
 
 def _kind(value):
