@@ -1,4 +1,4 @@
-"""The ``auv-cosim`` command: build, list, run, report, design, sweep.
+"""The ``auv-cosim`` command: build, list, run, export, report, design, sweep.
 
 Exit codes: 0 done; 1 a run or build failed (an FMU reported an error, ...);
 2 bad input: a command-line error (with the usage), a malformed system file, or a design
@@ -69,12 +69,56 @@ def _list(args):
         print(f"{name:28s} {text}")
 
 
+def _edit_options(command):
+    """The options that edit a system before it runs (auv_cosim.ssp.edits)."""
+    command.add_argument("--replace", action="append", default=[], metavar="COMPONENT=PATH.fmu",
+                         help="run the component on this FMU instead (repeatable); connectors matched by name or --map")
+    command.add_argument("--map", action="append", default=[], metavar="COMPONENT.CONNECTOR=VARIABLE",
+                         help="the replacing FMU's variable that plays this connector or bound parameter; for an "
+                              "--insert NAME: NAME.in=VARIABLE, NAME.out=VARIABLE (repeatable)")
+    command.add_argument("--strict", action="store_true", help="refuse a replacing FMU that lacks a connected "
+                         "input instead of dropping the connection")
+    command.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                         help="start value of a parameter, type- and range-checked (repeatable)")
+    command.add_argument("--insert", action="append", default=[], metavar="NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR",
+                         help="put this FMU on the connection START -> END, through its input and output "
+                              "(repeatable)")
+
+
+def _edits(args):
+    from auv_cosim.ssp.edits import Edits
+
+    return Edits.from_arguments(replace=args.replace, map=args.map, set=args.set, insert=args.insert,
+                                strict=args.strict)
+
+
+def _edited(args, source, folder):
+    """The system file to run: source, or its edited copy in folder (the notes printed to stderr)."""
+    from auv_cosim.ssp.edits import edit_system
+
+    edits = _edits(args)
+    if not edits:
+        return source
+    result = edit_system(source, edits, Path(folder) / f"{source.stem}-edited.ssp")
+    for note in result.notes:
+        print(f"auv-cosim {args.command}: note: {note}", file=sys.stderr)
+    return result.path
+
+
 def _run(args):
     """`auv-cosim run`: stream the results to the CSV (and draw the PNG), print a one-line summary.
 
     Both output paths are checked before the run (auv_cosim.master.recorders.check_output); a stop signal
-    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot.
+    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot. With edits
+    the system is edited (every edit checked) into a temporary archive first.
     """
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="auvcosim_run_") as folder:
+        _run_system(args, folder)
+
+
+def _run_system(args, folder):
     from auv_cosim.master import resolve_system, simulate_to_csv
     from auv_cosim.master.recorders import check_output
     from auv_cosim.plotting import plot, read_layout
@@ -82,7 +126,7 @@ def _run(args):
 
     with StopRequests() as stops:
         stops.check("while starting")
-        path = resolve_system(args.system, args.fmus)
+        path = _edited(args, resolve_system(args.system, args.fmus), folder)
         name = path.stem
         out = args.out or Path("results") / f"{name}.csv"
         if args.plot:
@@ -103,6 +147,28 @@ def _run(args):
               f"wrote {', '.join(written)}")
 
 
+def _export(args):
+    """`auv-cosim export`: the system with its edits as a new .ssp (and with --fmu as one system FMU beside it)."""
+    from auv_cosim.build.system_fmus import build_system_fmus
+    from auv_cosim.master import resolve_system
+    from auv_cosim.ssp.edits import edit_system
+    from auv_cosim.ssp.reader import SspError
+
+    source = resolve_system(args.system, args.fmus)
+    out = args.out
+    if out.suffix != ".ssp" or out.is_dir():
+        raise SspError(f"--out {out} must name an .ssp file")
+    if out.exists() and out.resolve() == source.resolve():
+        raise SspError(f"--out {out} is the system file itself")
+    result = edit_system(source, _edits(args), out)
+    for note in result.notes:
+        print(f"auv-cosim export: note: {note}", file=sys.stderr)
+    print(result.path)
+    if args.fmu:
+        for path in build_system_fmus(out.parent, [out.stem], out.parent):
+            print(path)
+
+
 def _report(args):
     from auv_cosim.study.report import report_cli
 
@@ -110,9 +176,14 @@ def _report(args):
 
 
 def _sweep(args):
-    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts."""
+    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts.
+    With edits every system is edited first, into <out>/systems/ (kept: a resumed sweep runs the same files)."""
+    from auv_cosim.master import resolve_system
     from auv_cosim.study.sweep import sweep_cli
 
+    if _edits(args):
+        args.system = [str(_edited(args, resolve_system(system, args.fmus), args.out / "systems"))
+                       for system in args.system]
     sweep_cli(args)
 
 
@@ -142,6 +213,7 @@ def _sweep_parser(commands):
     sweep.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
     sweep.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
                         "from <fmus>/native (same numbers, no Python inside the FMUs)")
+    _edit_options(sweep)
     sweep.set_defaults(handler=_sweep)
     return sweep
 
@@ -226,6 +298,7 @@ def parser():
     run.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
     run.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
                         "from <fmus>/native (same numbers, no Python inside the FMUs)")
+    _edit_options(run)
     run.set_defaults(handler=_run)
     report = commands.add_parser("report", help="re-run the paper's simulations; figures, metrics, verdicts")
     report.add_argument("--out", type=Path, default=Path("report"), help="output folder (default: report)")
@@ -238,7 +311,17 @@ def parser():
     report.add_argument("--readme", type=Path, help="also rewrite the lines between <!-- report:begin --> and "
                         "<!-- report:end --> of this markdown file (summary figure linked relative to it)")
     report.set_defaults(handler=_report)
-    main.subcommands = {"build": build, "list": listing, "run": run, "report": report,
+    export = commands.add_parser("export", help="write a system with edits as a new .ssp (and as one FMU)")
+    export.add_argument("system", help="path of an .ssp file, or the name of a system (see 'list')")
+    export.add_argument("--out", type=Path, required=True, help="the .ssp to write (its name is the system's)")
+    export.add_argument("--fmu", action="store_true", help="also write the system as one FMU, <out>.fmu beside it "
+                        "(every FMU of the system must get, set and serialise its state)")
+    export.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    export.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of the system, "
+                        "from <fmus>/native")
+    _edit_options(export)
+    export.set_defaults(handler=_export)
+    main.subcommands = {"build": build, "list": listing, "run": run, "report": report, "export": export,
                         "design": _design_parser(commands), "sweep": _sweep_parser(commands)}
     return main
 

@@ -63,6 +63,8 @@ run_slaves).
 """
 import shutil
 import tempfile
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +76,12 @@ from auv_cosim.master.slaves import Log, Slave
 from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
 from auv_cosim.stop_signals import StopRequests
 from auv_cosim.ssp.archive import extract_fmu, open_archive
+from auv_cosim.ssp.edits import edit_system
 from auv_cosim.ssp.reader import SspError, read_ssp
+
+
+class EditNote(UserWarning):
+    """What edits of a run dropped or converted (auv_cosim.ssp.edits), one warning per line."""
 
 
 def resolve_system(system, fmus_dir="fmus"):
@@ -91,20 +98,39 @@ def resolve_system(system, fmus_dir="fmus"):
 
 
 
+@contextmanager
+def edited(path, edits):
+    """The system file at path, or with edits (auv_cosim.ssp.edits.Edits) a temporary edited copy of it, all
+    of them checked first (EditError lists every problem); what they drop or convert is warned as EditNote."""
+    if not edits:
+        yield path
+        return
+    folder = Path(tempfile.mkdtemp(prefix="auvcosim_edited_"))
+    try:
+        result = edit_system(path, edits, folder / f"{path.stem}-edited.ssp")
+        for note in result.notes:
+            warnings.warn(note, EditNote, stacklevel=3)
+        yield result.path
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_dir="fmus", outputs=None,
-             progress=False):
+             progress=False, edits=None):
     """Co-simulate an SSP system; returns a structured array with "time" then "<component>.<variable>".
 
     system: path of an .ssp archive or a system name (resolved to <fmus_dir>/<name>.ssp).
     stop_time, step: override the DefaultExperiment stop time and the OSP step annotation.
     outputs: list of column names (auv_cosim.master.plan.column_name) to record (default: every Real output).
+    edits: an auv_cosim.ssp.edits.Edits applied to the system first (a user's FMU, start values, an inserted
+    FMU), checked before any step.
     A CosimError (an FMU failed) or Interrupted (a stop signal) raised after the start carries the
     rows up to there as .partial.
     """
     recorder = TableRecorder()
     try:
-        with StopRequests():
-            _simulate(resolve_system(system, fmus_dir), [recorder], stop_time, step, coupling, outputs, progress)
+        with StopRequests(), edited(resolve_system(system, fmus_dir), edits) as path:
+            _simulate(path, [recorder], stop_time, step, coupling, outputs, progress)
     except (CosimError, Interrupted) as error:
         if recorder.table is not None and recorder.rows:
             error.partial = recorder.result()
@@ -113,15 +139,15 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
 
 
 def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-seidel", fmus_dir="fmus",
-                    outputs=None, progress=False, keep=None):
+                    outputs=None, progress=False, keep=None, edits=None):
     """Co-simulate an SSP system streaming the results to the CSV file at path.
 
     The file appears only complete, or, when an FMU fails or a stop signal arrives mid-run,
     with the rows up to there (the error then says so). A path that is a folder, the system
     file itself, too long a name or a CSV larger than the free disk is refused before the run
     (OutputError). keep: a function of the recorded names giving the columns to return in
-    memory too (for a plot); returns (rows written, time of the last row, table of the kept
-    columns or None).
+    memory too (for a plot); edits as for simulate. Returns (rows written, time of the last row, table of the
+    kept columns or None).
     """
     recorders = [CsvRecorder(path)]
     if keep is not None:
@@ -130,7 +156,8 @@ def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-sei
         with StopRequests() as stops:
             source = resolve_system(system, fmus_dir)
             check_output(path, [source])
-            _simulate(source, recorders, stop_time, step, coupling, outputs, progress)
+            with edited(source, edits) as run_path:
+                _simulate(run_path, recorders, stop_time, step, coupling, outputs, progress)
             stops.check("after the last row")
     except CosimError as error:
         if recorders[0].rows:
