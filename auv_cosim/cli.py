@@ -1,4 +1,4 @@
-"""The ``auv-cosim`` command: build, list, run, export, report, design, sweep.
+"""The ``auv-cosim`` command: build, list, run, export, check, report, design, sweep.
 
 Exit codes: 0 done; 1 a run or build failed (an FMU reported an error, ...);
 2 bad input: a command-line error (with the usage), a malformed system file, or a design
@@ -169,6 +169,38 @@ def _export(args):
             print(path)
 
 
+def _check(args):
+    """`auv-cosim check`: exit 0 when every verdict passes, 1 when one fails (2 for bad input, from _handle)."""
+    from auv_cosim.study.check import check_cli
+
+    return check_cli(args)
+
+
+def _check_parser(commands):
+    check = commands.add_parser("check", help="judge a controller FMU on the scenario matrix (for CI: JUnit, "
+                                "summary, exit code)")
+    check.add_argument("fmu", help="the controller FMU (FMI 2.0 co-simulation)")
+    check.add_argument("--plane", choices=("steering", "diving"), required=True, help="the plane it controls")
+    check.add_argument("--scenarios", action="append", default=[], metavar="NAME,...",
+                       help="scenarios by name or pattern, e.g. 'fast2-*' (default: all 15, auv_cosim.study.check)")
+    check.add_argument("--stop-time", type=_positive, help="stop time [s] of every run (default: the systems' 100 s)")
+    check.add_argument("--map", action="append", default=[], metavar="CONNECTOR=VARIABLE",
+                       help="the FMU's variable that plays a controller connector (x1, x_r3, u, ...) (repeatable)")
+    check.add_argument("--set", action="append", default=[], metavar="VARIABLE=VALUE",
+                       help="start value of one of the FMU's parameters (repeatable)")
+    check.add_argument("--limit", action="append", default=[], metavar="CRITERION=VALUE",
+                       help="another limit for a criterion (tracking_rms, u_max, time_on_stop, u_variation, settling)")
+    check.add_argument("--junit", type=Path, help="write JUnit XML: one testcase per scenario and criterion")
+    check.add_argument("--out", type=Path, help="write summary.md and worst.png into this folder")
+    check.add_argument("--against", metavar="CONTROLLER", help="a shipped controller (signdo, ude, sta, lqi) whose "
+                       "numbers go beside the FMU's in the summary")
+    check.add_argument("--workers", type=_count, help="local worker processes (default: number of cores)")
+    check.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus); "
+                       "check runs the native systems of <fmus>/native")
+    check.set_defaults(handler=_check, native=True)
+    return check
+
+
 def _report(args):
     from auv_cosim.study.report import report_cli
 
@@ -322,7 +354,8 @@ def parser():
     _edit_options(export)
     export.set_defaults(handler=_export)
     main.subcommands = {"build": build, "list": listing, "run": run, "report": report, "export": export,
-                        "design": _design_parser(commands), "sweep": _sweep_parser(commands)}
+                        "check": _check_parser(commands), "design": _design_parser(commands),
+                        "sweep": _sweep_parser(commands)}
     return main
 
 
@@ -351,7 +384,7 @@ def _handle(commands, args):
     if getattr(args, "native", False):
         args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.build.native)
     try:
-        args.handler(args)
+        code = args.handler(args)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are
         print(f"auv-cosim {args.command}: {str(error) or 'interrupted'}", file=sys.stderr)
         return 128 + getattr(error, "signum", signal.SIGINT)
@@ -366,7 +399,7 @@ def _handle(commands, args):
             raise
         print(f"auv-cosim {args.command}: {error}", file=sys.stderr)
         return 2 if isinstance(error, (SspError, DesignError)) else 1
-    return 0
+    return code or 0
 
 
 if __name__ == "__main__":

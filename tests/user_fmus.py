@@ -9,6 +9,8 @@ from pathlib import Path
 
 from pythonfmu import FmuBuilder
 
+from auv_cosim.build.fmus import compile_shim, complete_fmu
+
 HEADING_P = '''
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
@@ -31,6 +33,34 @@ class {name}(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         self.{output} = -self.gain * (self.{state} - self.{reference}) * {scale}
+        return True
+'''
+
+WATCHDOG = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
+
+class Watchdog(Fmi2Slave):
+    """HeadingP on x3, x_r3 -> u that gives up (logs an error, which the project's status shim returns as
+    fmi2Error: pythonfmu alone has no way to) once the sway speed |x1| passes sway_limit."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.gain = -2.0
+        self.sway_limit = 0.1
+        self.x1 = self.x3 = self.x_r3 = self.u = 0.0
+        self.register_variable(Real("gain", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("sway_limit", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed))
+        for name in ("x1", "x3", "x_r3"):
+            self.register_variable(Real(name, causality=Fmi2Causality.input))
+        self.register_variable(Real("u", causality=Fmi2Causality.output))
+
+    def do_step(self, current_time, step_size):
+        if abs(self.x1) > self.sway_limit:
+            self.log(f"sway speed x1 = {self.x1} beyond sway_limit = {self.sway_limit}", Fmi2Status.error)
+            return True
+        self.u = -self.gain * (self.x3 - self.x_r3)
         return True
 '''
 
@@ -92,6 +122,12 @@ def _build(folder, name, source, units=None):
     return _with_units(path, units) if units else path
 
 
+def _with_shim(path, folder):
+    """The pythonfmu FMU at path with the project's status shim as its binary (fmi2Error for a logged error)."""
+    complete_fmu(path, compile_shim(folder))
+    return path
+
+
 def build_user_fmus(folder):
     """{role: path} of the user FMUs, built into folder."""
     folder = Path(folder)
@@ -104,5 +140,8 @@ def build_user_fmus(folder):
         "metres": _build(folder, "HeadingPMetre", HEADING_P.format(
             name="HeadingPMetre", state="x3", reference="x_r3", output="u", scale="1.0"),
             {"u": ("m", {"m": 1})}),
+        "plain": _build(folder, "PlainP", HEADING_P.format(name="PlainP", state="x3", reference="x_r3", output="u",
+                                                           scale="1.0")),
+        "watchdog": _with_shim(_build(folder, "Watchdog", WATCHDOG), folder),
         "delay": _build(folder, "Delay", DELAY),
     }
