@@ -88,7 +88,19 @@ def test_a_shipped_controller_passes(fmus, tmp_path):
                  "--stop-time", "20", "--workers", "1", "--fmus", str(fmus), "--junit", str(junit)]) == 0
     cases = _cases(junit)
     assert all(case.find("failure") is None for case in cases.values())
-    assert {("check.fmu", "validate_fmu"), ("check.fmu", "deterministic")} <= set(cases)
+    assert {("check.fmu", n) for n in ("validate_fmu", "deterministic", "calling_sequence", "state_restore")} <= set(cases)
+
+
+def test_the_calling_sequence_probe_finds_an_fmu_that_checks_no_state(fmus, user_fmus):
+    """A plain pythonfmu FMU runs fmi2DoStep before initialisation and after fmi2Terminate (FMI 2.0.4, 4.2.4
+    forbids both); the native controllers refuse every forbidden state change probed."""
+    from auv_cosim.study.check import _probes
+
+    (plain,) = _probes(user_fmus["plain"])  # declares no FMU state: no state_restore verdict
+    assert not plain.passed and "fmi2DoStep in instantiated" in plain.message and "fmi2DoStep in terminated" in plain.message
+    native = {v.criterion: v for v in _probes(fmus / "native" / "LqiController.fmu")}
+    assert native["calling_sequence"].passed and native["state_restore"].passed
+    assert native["calling_sequence"].message.endswith("all 15 forbidden state changes refused")
 
 
 def test_bad_input_exits_2_before_any_run(fmus, user_fmus, capsys):

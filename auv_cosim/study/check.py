@@ -24,8 +24,11 @@ transient (t >= 5 s, auv_cosim.study.report.run.plane_metrics):
                      depth step within the run is followed by the reference settling (a short --stop-time)
     finite           every recorded output finite (no NaN, no inf): 1
     fmi              the run ends without an FMI error (its message names the call and the time): 1
-The FMU's own checks (SELF_CHECKS): fmpy's validate_fmu finds nothing; and determinism: the first scenario
-run twice gives the same table, bit for bit.
+The FMU's own checks (scenario "fmu"): fmpy's validate_fmu finds nothing; the FMI 2.0 calling sequence
+(auv_cosim.fmi.calling_sequence, FMI 2.0.4 section 4.2.4) probed on fresh instances: every call of PROBED in
+a state of PROBE_STATES where the table forbids it must return fmi2Error (plain pythonfmu FMUs check no state
+and fail this); where the FMU declares canGetAndSetFMUstate, 50 steps after a restored state repeat the 50
+after it was saved, bit for bit; and determinism: the first scenario run twice gives the same table.
 
 Exit code: 0 when every criterion of every scenario and every self-check pass, 1 when one fails, 2 for bad
 input (the FMU, an edit, a scenario, a limit; checked before any run).
@@ -220,12 +223,135 @@ def _runs(engine, archives, plane, command, scenarios, stop_time, repeat_first):
     return {outcome.key: outcome for outcome in engine.run(work, progress=False)}
 
 
+PROBED = ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2DoStep",
+          "fmi2Terminate")  # the calls that move an instance between states, probed where the table forbids them
+PROBE_STATES = ("instantiated", "initializationMode", "stepComplete", "terminated")
+PROBE_STEP = 1e-3  # s: the communication step of the probes (the systems' step)
+
+
+class _Probe:
+    """One instance of the user's FMU in fmpy, brought into a state of the FMI 2.0 calling sequence."""
+
+    def __init__(self, unzipped, md):
+        from fmpy.fmi2 import FMU2Slave
+
+        from auv_cosim.master.slaves import Log
+
+        self.log = Log()  # the FMU's messages kept, not printed (a refused call logs why)
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="probe")
+        self.fmu.instantiate(callbacks=self.log.callbacks)
+        self.inputs = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+        self.outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.calls = {"fmi2SetupExperiment": lambda: self.fmu.setupExperiment(startTime=0.0),
+                      "fmi2EnterInitializationMode": self.fmu.enterInitializationMode,
+                      "fmi2ExitInitializationMode": self.fmu.exitInitializationMode,
+                      "fmi2DoStep": lambda: self.fmu.doStep(0.0, PROBE_STEP), "fmi2Terminate": self.fmu.terminate}
+
+    def reach(self, state):
+        """Legal calls from instantiated to state."""
+        path = {"instantiated": (), "initializationMode": ("fmi2SetupExperiment", "fmi2EnterInitializationMode"),
+                "stepComplete": ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode"),
+                "terminated": ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
+                               "fmi2Terminate")}[state]
+        for call in path:
+            self.calls[call]()
+
+    def refuses(self, call):
+        """True when call returns fmi2Error or worse (fmpy raises for it)."""
+        try:
+            self.calls[call]()
+        except Exception:
+            return True
+        return False
+
+    def steps(self, first, count):
+        """The outputs after each of count steps from step first, the inputs a known function of the step."""
+        rows = []
+        for n in range(first, first + count):
+            if self.inputs:
+                self.fmu.setReal(self.inputs, [0.01 * math.sin(0.1 * n + k) for k in range(len(self.inputs))])
+            self.fmu.doStep(n * PROBE_STEP, PROBE_STEP)
+            rows.append(tuple(self.fmu.getReal(self.outputs)))
+        return rows
+
+    def free(self):
+        try:
+            self.fmu.fmi2FreeInstance(self.fmu.component)  # no dlclose (see auv_cosim.master.slaves)
+        except Exception:
+            pass
+
+
+def _calling_sequence(unzipped, md):
+    """The calls of PROBED the FMU accepts in a state where FMI 2.0 forbids them (a fresh instance each)."""
+    from auv_cosim.fmi.calling_sequence import ALLOWED
+
+    accepted, probed = [], 0
+    for state in PROBE_STATES:
+        for call in PROBED:
+            if state in ALLOWED[call]:
+                continue
+            probe = _Probe(unzipped, md)
+            probed += 1
+            try:
+                probe.reach(state)
+                if not probe.refuses(call):
+                    accepted.append(f"{call} in {state}")
+            finally:
+                probe.free()
+    return accepted, probed
+
+
+def _state_restored(unzipped, md):
+    """True when 50 steps after a saved and restored FMU state repeat the 50 steps after it was saved."""
+    probe = _Probe(unzipped, md)
+    try:
+        probe.reach("stepComplete")
+        probe.steps(0, 100)
+        state = probe.fmu.getFMUstate()
+        first = probe.steps(100, 50)
+        probe.fmu.setFMUstate(state)
+        again = probe.steps(100, 50)
+        probe.fmu.freeFMUstate(state)
+        return first == again
+    finally:
+        probe.free()
+
+
+def _probes(fmu):
+    """Verdicts of the FMU's calling sequence and, where it says it can, of its saved and restored state."""
+    from fmpy import extract, read_model_description
+
+    md = read_model_description(str(fmu))
+    unzipped = extract(str(fmu))
+    verdicts = []
+    try:
+        accepted, probed = _calling_sequence(unzipped, md)
+        verdicts.append(Verdict("fmu", "calling_sequence", float(len(accepted)), 0.0, not accepted,
+                                "FMI 2.0 calling sequence (section 4.2.4): " + (
+                                    f"accepted where it must return fmi2Error: {', '.join(accepted)}" if accepted
+                                    else f"all {probed} forbidden state changes refused")))
+        if md.coSimulation.canGetAndSetFMUstate:
+            try:
+                same = _state_restored(unzipped, md)
+                message = "steps after a restored state " + ("repeat" if same else "differ from") + " those after saving it"
+            except Exception as error:
+                same, message = False, f"saving or restoring the state failed: {error}"
+            verdicts.append(Verdict("fmu", "state_restore", 1.0 if same else 0.0, 1.0, same, message))
+    finally:
+        import shutil
+
+        shutil.rmtree(unzipped, ignore_errors=True)
+    return verdicts
+
+
 def _self_checks(fmu, outcomes, scenarios):
     from fmpy.validation import validate_fmu
 
     problems = validate_fmu(str(fmu))
     verdicts = [Verdict("fmu", "validate_fmu", float(len(problems)), 0.0, not problems,
                         "fmpy validate_fmu: " + ("; ".join(problems) if problems else "no problem"))]
+    verdicts += _probes(fmu)
     first, again = outcomes.get(scenarios[0].name), outcomes.get(("repeat", scenarios[0].name))
     if first is not None and again is not None and first.status == again.status == "ok":
         same = first.result["digest"] == again.result["digest"]
