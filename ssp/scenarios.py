@@ -350,22 +350,44 @@ def _auv(current, controller):
 
 
 def swap_controller(system, component, controller):
-    """The system with ``component`` running ``controller`` instead: its FMU and the parameters its table entry
-    binds on the component's plane.
+    """The system with ``component`` running ``controller`` instead: the component as the table's sibling
+    system of that controller has it (its FMU and the parameters of its variant: the paper's gains in a paper
+    system, the fin design in a -fins or npsauv system).
 
-    The component keeps its name and its connections (all controller FMUs share the plane interface of
-    auv_cosim.controller_fmu.controller); nothing else changes but the system's name (and so its
-    description). The name becomes ``<plant>-<current>-<controller>``, or ``-mixed`` when the controllers
-    differ.
+    The sibling is the system named as this one with its controller token (or ``mixed``) replaced by
+    ``controller``; a system without one in the table is refused. The component keeps its name and its
+    connections (all controller FMUs share the plane interface of auv_cosim.controller_fmu.controller); nothing
+    else changes but the system's name: the controller token becomes the one controller left, or ``mixed``
+    when the controllers differ; if the table already has another system of that name, the name becomes
+    ``<system>-<component>-<controller>`` instead, so a derived system never takes a table system's name.
     """
     old = system.component(component)
     if old.controller is None:
         raise ValueError(f"component {component!r} of {system.name!r} is a {old.fmu}, not a controller")
-    new = controller_component(old.name, controller, system.family, old.plane)
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}: choose one of {', '.join(CONTROLLERS)}")
+    tokens = system.name.split("-")
+    position = next((k for k, token in enumerate(tokens) if token in (old.controller, "mixed")), None)
+    if position is None:
+        raise ValueError(f"{system.name!r} names no controller ({old.controller!r} or 'mixed'): no sibling to take "
+                         f"{controller!r} from")
+    sibling_name = "-".join(tokens[:position] + [controller] + tokens[position + 1:])
+    table = globals().get("SYSTEMS", {})  # while the table itself is made, the paper systems' own rule
+    if table:
+        if sibling_name not in table:
+            raise ValueError(f"no system {sibling_name!r} in the table to take {controller!r} for {component!r} of "
+                             f"{system.name!r} from")
+        new = table[sibling_name].component(component)
+    else:
+        new = controller_component(old.name, controller, system.family, old.plane)
     components = tuple(new if c.name == component else c for c in system.components)
     controllers = [c.controller for c in components if c.controller is not None]
     tag = controllers[0] if len(set(controllers)) == 1 else "mixed"
-    return replace(system, name=f"{system.family}-{system.current}-{tag}", components=components)
+    name = "-".join(tokens[:position] + [tag] + tokens[position + 1:])
+    derived = replace(system, name=name, components=components)
+    if name in table and table[name] != derived:
+        derived = replace(derived, name=f"{system.name}-{component}-{controller}")
+    return derived
 
 
 def with_parameters(system, overrides, name):

@@ -442,3 +442,15 @@ def test_parameter_overrides_make_a_variant():
     assert variant.components[1:] == SYSTEMS["auv-slow-sta"].components[1:]
     with pytest.raises(KeyError, match="rudder"):
         with_parameters(SYSTEMS["auv-slow-sta"], {"rudder": {"K": 1.0}}, "x")
+
+
+def test_swapping_in_a_fins_system_takes_the_fin_design_and_no_table_name():
+    """A -fins system's controller swapped for another takes that controller's fin design (the component of its
+    -fins sibling), not the paper's gains; a derived name never takes another table system's name."""
+    derived = swap_controller(SYSTEMS["auv-fast2-sta-fins"], "steering", "ude")
+    assert derived.name == "auv-fast2-mixed-fins" and derived.name not in SYSTEMS
+    assert derived.component("steering") == SYSTEMS["auv-fast2-ude-fins"].component("steering")
+    assert derived.component("steering") != SYSTEMS["auv-fast2-ude"].component("steering")
+    assert derived.component("diving") == SYSTEMS["auv-fast2-sta-fins"].component("diving")
+    other = swap_controller(SYSTEMS["auv-fast2-sta"], "steering", "signdo")  # auv-fast2-mixed is STA with UDE
+    assert other.name == "auv-fast2-sta-steering-signdo"
