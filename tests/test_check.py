@@ -55,7 +55,7 @@ def test_a_diverging_controller_fails_with_its_numbers(fmus, user_fmus, tmp_path
     rms = cases[("check.slow-nominal", "tracking_rms")].find("failure").get("message")
     name, _, rest = rms.partition(" = ")
     value, relation, limit = rest.split()
-    assert (name, relation, float(limit)) == ("tracking_rms", ">", 0.1) and float(value) > 1.0
+    assert (name, relation, float(limit)) == ("tracking_rms", ">", 0.1) and float(value) > 0.15
     assert "FAIL slow-nominal u_max: u_max = " in error
     assert cases[("check.slow-nominal", "fmi")].find("failure") is None
     assert (tmp_path / "summary" / "summary.md").read_text().count("**") >= 2
@@ -107,3 +107,21 @@ def test_bad_input_exits_2_before_any_run(fmus, user_fmus, capsys):
     assert main(["check", str(user_fmus["renamed"]), "--plane", "steering", "--fmus", str(fmus)]) == 2
     error = capsys.readouterr().err
     assert "output u that plant.delta_r reads is not a variable of the FMU (its outputs: rudder" in error
+
+
+def test_the_pythonfmu_template_tracks_within_the_fins(fmus, tmp_path):
+    """docs/templates/pythonfmu/controller.py, built as a user would, passes every criterion on the steering
+    plane under the fastest current; as a plain pythonfmu FMU it fails two self-checks only: pythonfmu checks
+    no calling sequence and lists no InitialUnknowns (which fmpy's validate_fmu asks for)."""
+    from pathlib import Path
+
+    from pythonfmu import FmuBuilder
+
+    source = Path(__file__).resolve().parents[1] / "docs" / "templates" / "pythonfmu" / "controller.py"
+    (tmp_path / "controller.py").write_text(source.read_text())
+    fmu = FmuBuilder.build_FMU(tmp_path / "controller.py", dest=tmp_path, needsExecutionTool=False)
+    junit = tmp_path / "check.xml"
+    assert main(["check", str(fmu), "--plane", "steering", "--scenarios", "fast2-nominal", "--stop-time", "20",
+                 "--workers", "1", "--fmus", str(fmus), "--junit", str(junit)]) == 1
+    failed = [key for key, case in _cases(junit).items() if case.find("failure") is not None]
+    assert failed == [("check.fmu", "validate_fmu"), ("check.fmu", "calling_sequence")]

@@ -93,26 +93,27 @@ def _attributes(values):
     return " ".join(f'{key}="{value!r}"' for key, value in values.items())
 
 
-def _with_units(path, units):
-    """Rewrite the FMU at path with units {variable: (unit, BaseUnit attributes)} declared."""
+def _rewritten(path, edit):
+    """The FMU at path with its modelDescription.xml passed through edit (text to text)."""
     with zipfile.ZipFile(path) as fmu:
         entries = {info: fmu.read(info) for info in fmu.infolist()}
-    out = Path(path)
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as fmu:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as fmu:
         for info, data in entries.items():
-            if info.filename == "modelDescription.xml":
-                text = data.decode()
-                definitions = "<UnitDefinitions>" + "".join(
-                    f'<Unit name="{unit}"><BaseUnit {_attributes(base)}/></Unit>'
-                    for unit, base in dict(units.values()).items()) + "</UnitDefinitions>"
-                text = re.sub(r"(<(LogCategories|DefaultExperiment|ModelVariables)\b)", definitions + r"\1", text,
-                              count=1)
-                for variable, (unit, _) in units.items():
-                    text = re.sub(rf'(name="{variable}".*?<Real\b)', rf'\1 unit="{unit}"', text, count=1,
-                                  flags=re.S)
-                data = text.encode()
-            fmu.writestr(info, data)
-    return out
+            fmu.writestr(info, edit(data.decode()).encode() if info.filename == "modelDescription.xml" else data)
+    return Path(path)
+
+
+def _with_units(path, units):
+    """Rewrite the FMU at path with units {variable: (unit, BaseUnit attributes)} declared."""
+    def edit(text):
+        definitions = "<UnitDefinitions>" + "".join(f'<Unit name="{unit}"><BaseUnit {_attributes(base)}/></Unit>'
+                                                    for unit, base in dict(units.values()).items()) + "</UnitDefinitions>"
+        text = re.sub(r"(<(LogCategories|DefaultExperiment|ModelVariables)\b)", definitions + r"\1", text, count=1)
+        for variable, (unit, _) in units.items():
+            text = re.sub(rf'(name="{variable}".*?<Real\b)', rf'\1 unit="{unit}"', text, count=1, flags=re.S)
+        return text
+
+    return _rewritten(path, edit)
 
 
 def _build(folder, name, source, units=None):
@@ -125,7 +126,7 @@ def _build(folder, name, source, units=None):
 def _with_shim(path, folder):
     """The pythonfmu FMU at path with the project's status shim as its binary (fmi2Error for a logged error)."""
     complete_fmu(path, compile_shim(folder))
-    return path
+    return _rewritten(path, lambda text: re.sub(r"<UnitDefinitions\s*/>", "", text))  # none: FMI 2.0 wants 1 or more
 
 
 def build_user_fmus(folder):

@@ -348,7 +348,10 @@ def _probes(fmu):
 def _self_checks(fmu, outcomes, scenarios):
     from fmpy.validation import validate_fmu
 
-    problems = validate_fmu(str(fmu))
+    try:
+        problems = validate_fmu(str(fmu))
+    except Exception as error:  # fmpy raises for a model description its schema refuses
+        problems = [" ".join(str(error).split())]
     verdicts = [Verdict("fmu", "validate_fmu", float(len(problems)), 0.0, not problems,
                         "fmpy validate_fmu: " + ("; ".join(problems) if problems else "no problem"))]
     verdicts += _probes(fmu)
