@@ -194,6 +194,9 @@ def _check_parser(commands):
     check.add_argument("--out", type=Path, help="write summary.md and worst.png into this folder")
     check.add_argument("--against", metavar="CONTROLLER", help="a shipped controller (signdo, ude, sta, lqi) whose "
                        "numbers go beside the FMU's in the summary")
+    check.add_argument("--waive", action="append", default=[], metavar="SELF_CHECK",
+                       help="report a failing self-check (validate_fmu, calling_sequence, state_restore, deterministic) "
+                            "without failing the check (repeatable)")
     check.add_argument("--workers", type=_count, help="local worker processes (default: number of cores)")
     check.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus); "
                        "check runs the native systems of <fmus>/native")

@@ -111,8 +111,9 @@ def test_bad_input_exits_2_before_any_run(fmus, user_fmus, capsys):
 
 def test_the_pythonfmu_template_tracks_within_the_fins(fmus, tmp_path):
     """docs/templates/pythonfmu/controller.py, built as a user would, passes every criterion on the steering
-    plane under the fastest current; as a plain pythonfmu FMU it fails two self-checks only: pythonfmu checks
-    no calling sequence and lists no InitialUnknowns (which fmpy's validate_fmu asks for)."""
+    plane under the fastest current; as a plain pythonfmu FMU it fails two self-checks only, which --waive
+    reports without failing the check: pythonfmu checks no calling sequence and lists no InitialUnknowns (which
+    fmpy's validate_fmu asks for)."""
     from pathlib import Path
 
     from pythonfmu import FmuBuilder
@@ -122,6 +123,9 @@ def test_the_pythonfmu_template_tracks_within_the_fins(fmus, tmp_path):
     fmu = FmuBuilder.build_FMU(tmp_path / "controller.py", dest=tmp_path, needsExecutionTool=False)
     junit = tmp_path / "check.xml"
     assert main(["check", str(fmu), "--plane", "steering", "--scenarios", "fast2-nominal", "--stop-time", "20",
-                 "--workers", "1", "--fmus", str(fmus), "--junit", str(junit)]) == 1
-    failed = [key for key, case in _cases(junit).items() if case.find("failure") is not None]
-    assert failed == [("check.fmu", "validate_fmu"), ("check.fmu", "calling_sequence")]
+                 "--workers", "1", "--fmus", str(fmus), "--junit", str(junit), "--waive", "validate_fmu",
+                 "--waive", "calling_sequence"]) == 0
+    cases = _cases(junit)
+    assert not [key for key, case in cases.items() if case.find("failure") is not None]
+    waived = [key for key, case in cases.items() if case.find("skipped") is not None]
+    assert waived == [("check.fmu", "validate_fmu"), ("check.fmu", "calling_sequence")]

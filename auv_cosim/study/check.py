@@ -30,8 +30,11 @@ a state of PROBE_STATES where the table forbids it must return fmi2Error (plain 
 and fail this); where the FMU declares canGetAndSetFMUstate, 50 steps after a restored state repeat the 50
 after it was saved, bit for bit; and determinism: the first scenario run twice gives the same table.
 
-Exit code: 0 when every criterion of every scenario and every self-check pass, 1 when one fails, 2 for bad
-input (the FMU, an edit, a scenario, a limit; checked before any run).
+--waive NAME (repeatable) reports a failing self-check without failing the check (JUnit: skipped): a pythonfmu
+FMU cannot pass calling_sequence (pythonfmu checks no state) nor validate_fmu (it lists no InitialUnknowns).
+
+Exit code: 0 when every criterion of every scenario and every self-check pass (or are waived), 1 when one
+fails, 2 for bad input (the FMU, an edit, a scenario, a limit, a waiver; checked before any run).
 """
 import fnmatch
 import functools
@@ -98,6 +101,10 @@ class Verdict:
     limit: float
     passed: bool
     message: str
+    waived: bool = False  # a failed self-check the user waived (--waive): reported, not counted
+
+
+SELF_CHECKS = ("validate_fmu", "calling_sequence", "state_restore", "deterministic")  # what --waive takes
 
 
 def limits_for(plane, overrides):
@@ -188,7 +195,7 @@ class CheckResult:
 
     @property
     def passed(self):
-        return all(v.passed for v in self.verdicts)
+        return all(v.passed or v.waived for v in self.verdicts)
 
 
 def _edited_archives(fmu, plane, scenarios, fmus_dir, folder, maps, sets):
@@ -365,9 +372,14 @@ def _self_checks(fmu, outcomes, scenarios):
 
 
 def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits=(), fmus_dir="fmus/native",
-              workers=None, against=None):
-    """The CheckResult of the user's controller FMU on plane; SspError for bad input (before any run)."""
+              workers=None, against=None, waive=()):
+    """The CheckResult of the user's controller FMU on plane; SspError for bad input (before any run).
+    waive: self-checks (SELF_CHECKS) whose failure is reported but does not fail the check."""
     from auv_cosim.study.sweep.engine import Engine
+
+    unknown = [name for name in waive if name not in SELF_CHECKS]
+    if unknown:
+        raise SspError(f"--waive {', '.join(unknown)}: not a self-check (self-checks: {', '.join(SELF_CHECKS)})")
 
     if plane not in PLANE_SIGNALS:
         raise SspError(f"--plane {plane!r} is not steering or diving")
@@ -390,7 +402,9 @@ def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits
             ratio = math.inf if error else outcome.result.get("tracking_rms", math.inf) / limit_values["tracking_rms"]
             if not ratio <= worst_ratio:
                 worst, worst_ratio = scenario, ratio
-        verdicts += _self_checks(fmu, outcomes, chosen)
+        for verdict in _self_checks(fmu, outcomes, chosen):
+            verdict.waived = not verdict.passed and verdict.criterion in waive
+            verdicts.append(verdict)
         theirs_verdicts = []
         for scenario in chosen if against else ():
             outcome = theirs[scenario.name]
@@ -423,10 +437,13 @@ def _worst_table(archive, scenario, stop_time):
 def junit_xml(result, path):
     """One testcase per scenario x criterion (and per self-check), the measured value and limit in the message."""
     suite = ET.Element("testsuite", name="auv-cosim check", tests=str(len(result.verdicts)),
-                       failures=str(sum(not v.passed for v in result.verdicts)))
+                       failures=str(sum(not (v.passed or v.waived) for v in result.verdicts)),
+                       skipped=str(sum(v.waived for v in result.verdicts)))
     for v in result.verdicts:
         case = ET.SubElement(suite, "testcase", classname=f"check.{v.scenario}", name=v.criterion)
-        if not v.passed:
+        if v.waived:
+            ET.SubElement(case, "skipped", message=f"waived: {v.message}")
+        elif not v.passed:
             ET.SubElement(case, "failure", message=v.message).text = v.message
         else:
             ET.SubElement(case, "system-out").text = v.message
@@ -462,8 +479,8 @@ def summary(result, fmu, plane, out, against=None):
             lines.append(f"| {scenario} ({against}) | " + " | ".join(_cell(theirs[(scenario, n)]) for n in names)
                          + " |")
     lines += ["", "FMU self-checks:", ""]
-    lines += [f"- {v.criterion}: {'pass' if v.passed else 'FAIL'} ({v.message})" for v in result.verdicts
-              if v.scenario == "fmu"]
+    lines += [f"- {v.criterion}: {'pass' if v.passed else 'waived' if v.waived else 'FAIL'} ({v.message})"
+              for v in result.verdicts if v.scenario == "fmu"]
     failed = [v for v in rows if not v.passed]
     if failed:
         lines += ["", "Failures:", ""] + [f"- {v.scenario}: {v.message}" for v in failed]
@@ -511,7 +528,7 @@ def check_cli(args):
     maps = [_pair(t, "--map", "CONNECTOR=VARIABLE") for t in args.map]
     sets = [_pair(t, "--set", "VARIABLE=VALUE") for t in args.set]
     result = run_check(fmu, args.plane, args.scenarios, args.stop_time, maps, sets, args.limit, args.fmus,
-                       args.workers, args.against)
+                       args.workers, args.against, args.waive)
     if args.junit:
         print(junit_xml(result, args.junit))
     if args.out:
@@ -519,8 +536,9 @@ def check_cli(args):
             print(path)
     for verdict in result.verdicts:
         if not verdict.passed:
-            print(f"FAIL {verdict.scenario} {verdict.criterion}: {verdict.message}", file=sys.stderr)
-    failed = sum(not v.passed for v in result.verdicts)
+            print(f"{'WAIVED' if verdict.waived else 'FAIL'} {verdict.scenario} {verdict.criterion}: {verdict.message}",
+                  file=sys.stderr)
+    failed = sum(not (v.passed or v.waived) for v in result.verdicts)
     print(f"check {fmu.name} ({args.plane}): {len(result.verdicts) - failed} of {len(result.verdicts)} verdicts pass")
     return 1 if failed else 0
 

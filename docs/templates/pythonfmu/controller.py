@@ -1,6 +1,8 @@
 """A controller template for `auv-cosim check`: copy it, change `law`, build with
-    pip install pythonfmu && pythonfmu build -f controller.py
-and check the FMU it writes: auv-cosim check Controller.fmu --plane steering --junit check.xml --out check
+    pip install pythonfmu && pythonfmu build -f controller.py -d build --no-external-tool
+and check the FMU it writes (the two waivers: what a pythonfmu FMU cannot pass, docs/your-own-fmu.md):
+    auv-cosim check build/Controller.fmu --plane steering --junit check.xml --out check \
+        --waive validate_fmu --waive calling_sequence
 
 The law here is the sliding-mode equivalent control of eq. (16) of the paper, with an integral of sigma:
     sigma = S (x - x_r)
