@@ -139,3 +139,13 @@ def test_an_exported_system_gives_the_csv_of_the_edited_run(sta, user_fmus, tmp_
     assert {(p.name, p.value) for p in structure.component("steering").parameters} == {("gain", 0.3)}
     notes = capsys.readouterr().err
     assert "note: steering: input 'x1' (from plant.v) dropped" in notes
+
+
+def test_export_fmu_writes_the_edited_system_as_one_fmu(sta, tmp_path):
+    """--fmu: the edited system as one FMU beside the .ssp, its parameters the edited bindings (the start value of
+    diving.K is the --set one, not the archive's 5)."""
+    from fmpy import read_model_description
+
+    assert main(["export", str(sta), "--set", "diving.K=4", "--out", str(tmp_path / "k4.ssp"), "--fmu"]) == 0
+    variables = {v.name: v for v in read_model_description(str(tmp_path / "k4.fmu")).modelVariables}
+    assert float(variables["diving.K"].start) == 4.0 and float(variables["steering.K"].start) != 4.0
