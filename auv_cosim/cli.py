@@ -1,4 +1,4 @@
-"""The ``auv-cosim`` command: build, list, run, report, design, sweep.
+"""The ``auv-cosim`` command: build, list, run, export, check, report, design, sweep.
 
 Exit codes: 0 done; 1 a run or build failed (an FMU reported an error, ...);
 2 bad input: a command-line error (with the usage), a malformed system file, or a design
@@ -72,12 +72,56 @@ def _list(args):
         print(f"auv-cosim list: left out {problem}", file=sys.stderr)
 
 
+def _edit_options(command):
+    """The options that edit a system before it runs (auv_cosim.ssp_format.edits)."""
+    command.add_argument("--replace", action="append", default=[], metavar="COMPONENT=PATH.fmu",
+                         help="run the component on this FMU instead (repeatable); connectors matched by name or --map")
+    command.add_argument("--map", action="append", default=[], metavar="COMPONENT.CONNECTOR=VARIABLE",
+                         help="the replacing FMU's variable that plays this connector or bound parameter; for an "
+                              "--insert NAME: NAME.in=VARIABLE, NAME.out=VARIABLE (repeatable)")
+    command.add_argument("--strict", action="store_true", help="refuse a replacing FMU that lacks a connected "
+                         "input instead of dropping the connection")
+    command.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                         help="start value of a parameter, type- and range-checked (repeatable)")
+    command.add_argument("--insert", action="append", default=[], metavar="NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR",
+                         help="put this FMU on the connection START -> END, through its input and output "
+                              "(repeatable)")
+
+
+def _edits(args):
+    from auv_cosim.ssp_format.edits import Edits
+
+    return Edits.from_arguments(replace=args.replace, map=args.map, set=args.set, insert=args.insert,
+                                strict=args.strict)
+
+
+def _edited(args, source, folder):
+    """The system file to run: source, or its edited copy in folder (the notes printed to stderr)."""
+    from auv_cosim.ssp_format.edits import edit_system
+
+    edits = _edits(args)
+    if not edits:
+        return source
+    result = edit_system(source, edits, Path(folder) / f"{source.stem}-edited.ssp")
+    for note in result.notes:
+        print(f"auv-cosim {args.command}: note: {note}", file=sys.stderr)
+    return result.path
+
+
 def _run(args):
     """`auv-cosim run`: stream the results to the CSV (and draw the PNG), print a one-line summary.
 
     Both output paths are checked before the run (auv_cosim.master.recorders.check_output); a stop signal
-    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot.
+    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot. With edits
+    the system is edited (every edit checked) into a temporary archive first.
     """
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="auvcosim_run_") as folder:
+        _run_system(args, folder)
+
+
+def _run_system(args, folder):
     from auv_cosim.master import resolve_system, simulate_to_csv
     from auv_cosim.master.recorders import check_output
     from auv_cosim.plotting import plot, read_layout
@@ -85,7 +129,7 @@ def _run(args):
 
     with StopRequests() as stops:
         stops.check("while starting")
-        path = resolve_system(args.system, args.fmus)
+        path = _edited(args, resolve_system(args.system, args.fmus), folder)
         name = path.stem
         out = args.out or Path("results") / f"{name}.csv"
         if args.plot:
@@ -106,6 +150,63 @@ def _run(args):
               f"wrote {', '.join(written)}")
 
 
+def _export(args):
+    """`auv-cosim export`: the system with its edits as a new .ssp (and with --fmu as one system FMU beside it)."""
+    from auv_cosim.builder.system_fmus import build_system_fmus
+    from auv_cosim.master import resolve_system
+    from auv_cosim.ssp_format.edits import edit_system
+    from auv_cosim.ssp_format.reader import SspError
+
+    source = resolve_system(args.system, args.fmus)
+    out = args.out
+    if out.suffix != ".ssp" or out.is_dir():
+        raise SspError(f"--out {out} must name an .ssp file")
+    if out.exists() and out.resolve() == source.resolve():
+        raise SspError(f"--out {out} is the system file itself")
+    result = edit_system(source, _edits(args), out)
+    for note in result.notes:
+        print(f"auv-cosim export: note: {note}", file=sys.stderr)
+    print(result.path)
+    if args.fmu:
+        for path in build_system_fmus(out.parent, [out.stem], out.parent):
+            print(path)
+
+
+def _check(args):
+    """`auv-cosim check`: exit 0 when every verdict passes, 1 when one fails (2 for bad input, from _handle)."""
+    from auv_cosim.study.check import check_cli
+
+    return check_cli(args)
+
+
+def _check_parser(commands):
+    check = commands.add_parser("check", help="judge a controller FMU on the scenario matrix (for CI: JUnit, "
+                                "summary, exit code)")
+    check.add_argument("fmu", help="the controller FMU (FMI 2.0 co-simulation)")
+    check.add_argument("--plane", choices=("steering", "diving"), required=True, help="the plane it controls")
+    check.add_argument("--scenarios", action="append", default=[], metavar="NAME,...",
+                       help="scenarios by name or pattern, e.g. 'fast2-*' (default: all 15, auv_cosim.study.check)")
+    check.add_argument("--stop-time", type=_positive, help="stop time [s] of every run (default: the systems' 100 s)")
+    check.add_argument("--map", action="append", default=[], metavar="CONNECTOR=VARIABLE",
+                       help="the FMU's variable that plays a controller connector (x1, x_r3, u, ...) (repeatable)")
+    check.add_argument("--set", action="append", default=[], metavar="VARIABLE=VALUE",
+                       help="start value of one of the FMU's parameters (repeatable)")
+    check.add_argument("--limit", action="append", default=[], metavar="CRITERION=VALUE",
+                       help="another limit for a criterion (tracking_rms, u_max, time_on_stop, u_variation, settling)")
+    check.add_argument("--junit", type=Path, help="write JUnit XML: one testcase per scenario and criterion")
+    check.add_argument("--out", type=Path, help="write summary.md and worst.png into this folder")
+    check.add_argument("--against", metavar="CONTROLLER", help="a shipped controller (signdo, ude, sta, lqi) whose "
+                       "numbers go beside the FMU's in the summary")
+    check.add_argument("--waive", action="append", default=[], metavar="SELF_CHECK",
+                       help="report a failing self-check (validate_fmu, calling_sequence, state_restore, deterministic) "
+                            "without failing the check (repeatable)")
+    check.add_argument("--workers", type=_count, help="local worker processes (default: number of cores)")
+    check.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus); "
+                       "check runs the native systems of <fmus>/native")
+    check.set_defaults(handler=_check, native=True)
+    return check
+
+
 def _report(args):
     from auv_cosim.study.report import report_cli
 
@@ -113,9 +214,14 @@ def _report(args):
 
 
 def _sweep(args):
-    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts."""
+    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts.
+    With edits every system is edited first, into <out>/systems/ (kept: a resumed sweep runs the same files)."""
+    from auv_cosim.master import resolve_system
     from auv_cosim.study.sweep import sweep_cli
 
+    if _edits(args):
+        args.system = [str(_edited(args, resolve_system(system, args.fmus), args.out / "systems"))
+                       for system in args.system]
     sweep_cli(args)
 
 
@@ -145,6 +251,7 @@ def _sweep_parser(commands):
     sweep.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
     sweep.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
                         "from <fmus>/native (same numbers, no Python inside the FMUs)")
+    _edit_options(sweep)
     sweep.set_defaults(handler=_sweep)
     return sweep
 
@@ -229,6 +336,7 @@ def parser():
     run.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
     run.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
                         "from <fmus>/native (same numbers, no Python inside the FMUs)")
+    _edit_options(run)
     run.set_defaults(handler=_run)
     report = commands.add_parser("report", help="re-run the paper's simulations; figures, metrics, verdicts")
     report.add_argument("--out", type=Path, default=Path("report"), help="output folder (default: report)")
@@ -241,8 +349,19 @@ def parser():
     report.add_argument("--readme", type=Path, help="also rewrite the lines between <!-- report:begin --> and "
                         "<!-- report:end --> of this markdown file (summary figure linked relative to it)")
     report.set_defaults(handler=_report)
-    main.subcommands = {"build": build, "list": listing, "run": run, "report": report,
-                        "design": _design_parser(commands), "sweep": _sweep_parser(commands)}
+    export = commands.add_parser("export", help="write a system with edits as a new .ssp (and as one FMU)")
+    export.add_argument("system", help="path of an .ssp file, or the name of a system (see 'list')")
+    export.add_argument("--out", type=Path, required=True, help="the .ssp to write (its name is the system's)")
+    export.add_argument("--fmu", action="store_true", help="also write the system as one FMU, <out>.fmu beside it "
+                        "(every FMU of the system must get, set and serialise its state)")
+    export.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
+    export.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of the system, "
+                        "from <fmus>/native")
+    _edit_options(export)
+    export.set_defaults(handler=_export)
+    main.subcommands = {"build": build, "list": listing, "run": run, "report": report, "export": export,
+                        "check": _check_parser(commands), "design": _design_parser(commands),
+                        "sweep": _sweep_parser(commands)}
     return main
 
 
@@ -271,7 +390,7 @@ def _handle(commands, args):
     if getattr(args, "native", False):
         args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.builder.native)
     try:
-        args.handler(args)
+        code = args.handler(args)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are
         print(f"auv-cosim {args.command}: {str(error) or 'interrupted'}", file=sys.stderr)
         return 128 + getattr(error, "signum", signal.SIGINT)
@@ -286,7 +405,7 @@ def _handle(commands, args):
             raise
         print(f"auv-cosim {args.command}: {error}", file=sys.stderr)
         return 2 if isinstance(error, (SspError, DesignError)) else 1
-    return 0
+    return code or 0
 
 
 if __name__ == "__main__":
