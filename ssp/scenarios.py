@@ -242,6 +242,7 @@ class System:
     stop_time: float
     step_size: float
     summary: str = ""  # the one-line description of a system from outside the table; "" composes it
+    title: str = ""  # the plot's title where the summary is longer than a plot text may be; "" the description
 
     @property
     def description(self):
@@ -267,7 +268,7 @@ class System:
         """The plot description of the system (a JSON-ready dict, format in auv_cosim.ssp.writer): its family's
         panels of PLOTS that its FMUs have signals for, two per row, under its description."""
         panels = [panel.description(self) for panel in PLOTS[self.family]]
-        return {"format": PLOT_FORMAT, "title": self.description, "panels_per_row": 2,
+        return {"format": PLOT_FORMAT, "title": self.title or self.description, "panels_per_row": 2,
                 "panels": [panel for panel in panels if panel is not None]}
 
     def component(self, name):
@@ -459,6 +460,14 @@ def _fins_summary(current, controller):
             f"(ssp/designs/fins-{current}-*.txt)")
 
 
+def _fins_title(current, controller):
+    """The -fins system's summary without the fins' numbers, the scaling's reason and the design verdicts."""
+    sta = " (implicit)" if controller == "sta" else ""
+    return (f"NPS AUV II planes with real fins, {AUV_UNCERTAINTY:.0%} uncertainty, {AUV_CURRENTS[current][1]} scaled "
+            f"x{fins_current_scale(current):.4g}: d = {sinusoid_text(*fins_current(current))}, "
+            f"{CONTROLLER_TITLES[controller]}{sta} designed within the fins")
+
+
 def _fins(current, controller):
     """auv-<current>-<controller>-fins: the AUV system with the fin actuator, the scaled current and the designs.
 
@@ -479,7 +488,7 @@ def _fins(current, controller):
                  "reference": groups["diving"]["reference"],
                  "steering": groups["steering"][controller] | options, "diving": groups["diving"][controller] | options}
     system = with_parameters(_auv(current, controller), overrides, f"auv-{current}-{controller}-fins")
-    return replace(system, summary=_fins_summary(current, controller))
+    return replace(system, summary=_fins_summary(current, controller), title=_fins_title(current, controller))
 
 
 def _fins_table():
@@ -510,17 +519,20 @@ class NpsAuvCurrent:
     -fins current whose designs the controllers take (the design current with the closest time scale)."""
 
     text: str  # for the system description
+    label: str  # a few words, for the plot's title
     parameters: tuple  # ((OceanCurrent parameter, value), ...); unbound ones keep the FMU's defaults
     design: str  # key of AUV_CURRENTS: the controllers bind ssp/designs/fins-<design>-<plane>.ssv
 
 
 NPSAUV_CURRENTS = {
     "beam": NpsAuvCurrent(f"a steady {NPSAUV_BEAM_SPEED:g} m/s beam current flowing east",
+                          f"a steady {NPSAUV_BEAM_SPEED:g} m/s beam current",
                           (("Vc_profile", "constant"), ("Vc_mean", NPSAUV_BEAM_SPEED),
                            ("beta_c_profile", "constant"), ("beta_c_mean", math.pi / 2), ("wc_profile", "none")),
                           "slow"),
     "gm": NpsAuvCurrent(f"a seeded Gauss-Markov current around it (speed {NPSAUV_BEAM_SPEED:g} +- 0.4 m/s, std 0.1 "
                         "m/s, 60 s; direction east +- 0.5 rad, std 0.2 rad, 120 s; seed 1)",
+                        f"a Gauss-Markov current around {NPSAUV_BEAM_SPEED:g} m/s east (seed 1)",
                         (("Vc_profile", "gauss_markov"), ("Vc_mean", NPSAUV_BEAM_SPEED), ("Vc_std", 0.1),
                          ("Vc_time_constant", 60.0), ("Vc_limit", 0.4),
                          ("beta_c_profile", "gauss_markov"), ("beta_c_mean", math.pi / 2), ("beta_c_std", 0.2),
@@ -530,6 +542,7 @@ NPSAUV_CURRENTS = {
     "fast1": NpsAuvCurrent(f"the beam current of (50) read in m/s and scaled x{NPSAUV_PAPER_SCALE:g}: Vc = "
                            f"{sinusoid_text(*(NPSAUV_PAPER_SCALE * PROFILES['fast1'][0], NPSAUV_BEAM_SPEED, *PROFILES['fast1'][2:]))} "
                            "m/s towards the east (an oscillating current, as under waves)",
+                           f"the beam current of (50), {NPSAUV_BEAM_SPEED:g} m/s amplitude",
                            (("Vc_profile", "sine"), ("Vc_mean", 0.0), ("Vc_amplitude", NPSAUV_BEAM_SPEED),
                             ("Vc_omega", PROFILES["fast1"][2]), ("Vc_phase", PROFILES["fast1"][3]),
                             ("beta_c_profile", "constant"), ("beta_c_mean", math.pi / 2), ("wc_profile", "none")),
@@ -557,9 +570,20 @@ NPSAUV_PLOT_PANELS = (  # left column the steering plane, right column the divin
 PLOTS["npsauv"] = NPSAUV_PLOT_PANELS
 
 
-def _npsauv_summary(current, controller):
+def _npsauv_control(controller):
+    """The controllers of an npsauv system, as text."""
     titles = [CONTROLLER_TITLES[key] + (" (implicit)" if key == "sta" else "") for key in NPSAUV_CONTROLLERS[controller]]
-    control = titles[0] if titles[0] == titles[1] else f"{titles[0]} steering, {titles[1]} diving"
+    return titles[0] if titles[0] == titles[1] else f"{titles[0]} steering, {titles[1]} diving"
+
+
+def _npsauv_title(current, controller):
+    """The npsauv system's summary in short: the vehicle, its current and its controllers."""
+    return (f"Nonlinear 6-DOF NPS AUV II with real fins in {NPSAUV_CURRENTS[current].label}; "
+            f"{_npsauv_control(controller)} of the -fins designs")
+
+
+def _npsauv_summary(current, controller):
+    control = _npsauv_control(controller)
     entry = NPSAUV_CURRENTS[current]
     return (f"Nonlinear 6-DOF NPS AUV II (NpsAuv, MSS npsauv.m 2019 corrected) with real fins (+-"
             f"{nps_auv2.FIN_LIMIT:g} rad, {FIN_RATE_LIMIT:g} rad/s, {FIN_TIME_CONSTANT:g} s lag), propeller at trim, "
@@ -594,7 +618,7 @@ def _npsauv(current, controller):
     connections += [("current", name, "plant", name) for name in ("Vc", "beta_c", "wc")]
     start, stop, step = NPSAUV_EXPERIMENT
     return System(f"npsauv-{current}-{controller}", "npsauv", current, tuple(components), tuple(connections), start,
-                  stop, step, summary=_npsauv_summary(current, controller))
+                  stop, step, summary=_npsauv_summary(current, controller), title=_npsauv_title(current, controller))
 
 
 def _npsauv_table():

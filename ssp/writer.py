@@ -46,7 +46,8 @@ libcosim and Ecos; see their readers' behaviour below):
   optional, with the default given; any other field is refused)::
 
     {"format": 1,                       version of this format
-     "title": "<one line>",             * "": shown under the run's name (ours: the system's description)
+     "title": "<one line>",             * "": shown under the run's name (ours: the system's description, or
+                                          its shorter title, System.title, where that is too long)
      "panels_per_row": 2,               * 2: 1 to 4, the panels filled row by row
      "panels": [                        1 to 24 panels
        {"title": "steering: heading",   * "": the panel's title

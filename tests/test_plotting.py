@@ -173,6 +173,12 @@ def test_archive_carries_the_description_and_the_plot_reads_it(name, fmu_dir):
     assert layout.title == SYSTEMS[name].description
 
 
+def test_every_archive_carries_a_plot_description_the_plot_reads(fmu_dir):
+    titles = {name: read_layout(fmu_dir / f"{name}.ssp").title for name in SYSTEMS}  # SspError if one is too long
+    assert all(title and len(title) <= 200 for title in titles.values())
+    assert titles["auv-fast2-sta-fins"].startswith("NPS AUV II planes with real fins")
+
+
 def test_the_plot_follows_the_archive_not_the_table(fmu_dir, short_runs, tmp_path):
     own = {"format": 1, "panels": [{"title": "depth only", "quantity": "z", "unit": "m",
                                     "lines": [{"column": "plant.z"}, {"column": "reference.z_r",
