@@ -355,6 +355,15 @@ def _twice(names):
     return sorted(name for name, count in Counter(names).items() if count > 1)
 
 
+def _not_a_system(path):
+    """What to do with an FMU given where an .ssp system is expected."""
+    beside = path.with_suffix(".ssp")
+    system = (f"its system archive {beside}" if beside.is_file()
+              else "a system's .ssp archive or name (auv-cosim list)")
+    return (f"{path}: an FMU (modelDescription.xml, no {SSD_NAME}), not an SSP system: simulate it with fmpy "
+            f"(fmpy simulate {path}), or give {system}")
+
+
 def read_ssp(path):
     """SystemStructure of the .ssp archive at path; SspError for anything wrong or unsupported."""
     path = Path(path)
@@ -366,6 +375,8 @@ def read_ssp(path):
     with open_archive(path, label) as archive:
         checked_entries(archive, label)
         if SSD_NAME not in archive.NameToInfo:
+            if "modelDescription.xml" in archive.NameToInfo:
+                raise SspError(_not_a_system(path))
             raise SspError(f"{path}: no {SSD_NAME} at the root of the archive")
         root = _parse(archive, SSD_NAME, label, "SystemStructureDescription.xsd")
         system = root.find("ssd:System", NS)

@@ -5,11 +5,19 @@ Interrupted lives in auv_cosim.stop_signals, which the command line loads before
 from auv_cosim.ssp.reader import SspError
 from auv_cosim.stop_signals import Interrupted
 
-__all__ = ["CosimError", "Interrupted", "OutputError", "UnknownSystem"]
+__all__ = ["CosimError", "Interrupted", "NotBuilt", "OutputError", "UnknownSystem"]
 
 
 class UnknownSystem(SspError):
     """A system name that names no built system."""
+
+
+class NotBuilt(UnknownSystem):
+    """A folder of built systems, or an archive in it, that is not there: bad input (exit 2), as an unknown
+    system name is for `run`."""
+
+    def __init__(self, path, fmus_dir):
+        super().__init__(f"{path} does not exist: run 'auv-cosim build --out {fmus_dir}'")
 
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.design.parameter_set import read_parameter_set
+from auv_cosim.master.errors import NotBuilt
 from auv_cosim.ssp.scenarios import FINS_CURRENT_PEAK, SYSTEMS, fins_design_path, sinusoid_text, fins_current, \
     with_parameters
 from auv_cosim.study import metrics
@@ -158,7 +159,7 @@ def run_fins(mode, fmus_dir, jobs):
         archives = {run: fins_archive(run, fmus_dir, directory) for run in runs}
         for archive in archives.values():
             if not archive.is_file():
-                raise FileNotFoundError(f"{archive} is missing: run 'auv-cosim build --out {fmus_dir}'")
+                raise NotBuilt(archive, fmus_dir)
         work = []
         for run in runs:
             outputs = recorded_outputs(run)

@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from auv_cosim.master.errors import NotBuilt
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.study import metrics
 from auv_cosim.study.report.fins import (ACCEPTANCE_AFTER, FINS_CONTROLLERS, STA_TARGETS, TARGETS, fins_system,
@@ -121,7 +122,7 @@ def run_robustness(mode, fmus_dir, jobs, runs=None, stop_time=None):
         system = SYSTEMS[f"auv-{CURRENT}-{fins_system(controller)}"]
         archive = Path(fmus_dir) / f"{system.name}.ssp"
         if not archive.is_file():
-            raise FileNotFoundError(f"{archive} is missing: run 'auv-cosim build --out {fmus_dir}'")
+            raise NotBuilt(archive, fmus_dir)
         distributions = varies(system)
         names = tuple(vary.name for vary in distributions)
         for sample in samples(distributions, "random", runs, ROOT_SEED):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim import registry
+from auv_cosim.master.errors import NotBuilt
 from auv_cosim.ssp.scenarios import SYSTEMS, with_parameters
 from auv_cosim.study import metrics
 from auv_cosim.study.report.plan import PLANES, Run, depth_steps
@@ -179,7 +180,7 @@ def _archives(runs, fmus_dir, variants):
         if run.reading == "default":
             archive = fmus_dir / f"{run.system}.ssp"
             if not archive.is_file():
-                raise FileNotFoundError(f"{archive} is missing: run 'auv-cosim build --out {fmus_dir}'")
+                raise NotBuilt(archive, fmus_dir)
         else:
             archive = write_variant_archive(run, fmus_dir, variants)
         archives[run] = archive
@@ -193,7 +194,7 @@ def run_all(runs, fmus_dir, jobs, progress=True):
 
     fmus_dir = Path(fmus_dir)
     if not fmus_dir.is_dir():
-        raise FileNotFoundError(f"FMU folder {fmus_dir} does not exist: run 'auv-cosim build --out {fmus_dir}'")
+        raise NotBuilt(f"FMU folder {fmus_dir}", fmus_dir)
     variants = Path(tempfile.mkdtemp(prefix="auvcosim_report_"))
     try:
         archives = _archives(runs, fmus_dir, variants)
