@@ -110,10 +110,11 @@ def _report(args):
 
 
 def _sweep(args):
-    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts."""
+    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts;
+    1 when, with --spec, a run is out of spec (the same rule as a check: 0 all pass, 1 a criterion fails)."""
     from auv_cosim.study.sweep import sweep_cli
 
-    sweep_cli(args)
+    return sweep_cli(args)
 
 
 def _sweep_parser(commands):
@@ -268,7 +269,7 @@ def _handle(commands, args):
     if getattr(args, "native", False):
         args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.build.native)
     try:
-        args.handler(args)
+        code = args.handler(args)  # None: done; 1: done, but a criterion failed (`sweep --spec`)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are
         print(f"auv-cosim {args.command}: {str(error) or 'interrupted'}", file=sys.stderr)
         return 128 + getattr(error, "signum", signal.SIGINT)
@@ -283,7 +284,7 @@ def _handle(commands, args):
             raise
         print(f"auv-cosim {args.command}: {error}", file=sys.stderr)
         return 2 if isinstance(error, (SspError, DesignError)) else 1
-    return 0
+    return code or 0
 
 
 if __name__ == "__main__":

@@ -256,3 +256,36 @@ def test_an_out_folder_of_another_sweep_is_refused(two_workers, fmu_dir, monkeyp
     _, out = two_workers
     with pytest.raises(SweepError, match="holds another sweep .*differs in seed"):
         sweep(SYSTEM, **options(fmu_dir, out, seed=8))
+
+
+# --- exit codes and Ctrl-C ------------------------------------------------------------------------------------
+
+def test_a_spec_no_run_meets_exits_1_and_one_every_run_meets_exits_0(fmu_dir, tmp_path, capsys):
+    command = ["sweep", "benchmark-fast-sta", "--fmus", str(fmu_dir), "--stop-time", "1", "--workers", "1",
+               "--metrics", "states.u_max", "--out", str(tmp_path / "s")]
+    assert cli.main(command + ["--spec", "states.u_max<0"]) == 1  # a max |u| is never negative: 0 % within spec
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "out of spec" in err[0] and "100.0%" in err[0], err
+    assert cli.main(command + ["--spec", "states.u_max>=0"]) == 0  # the run is kept: no worker starts again
+
+
+def test_ctrl_c_on_a_sweep_prints_one_line_and_keeps_the_rows(fmu_dir, tmp_path):
+    """Ctrl-C reaches the terminal's whole process group: the sweep and its workers."""
+    out = tmp_path / "s"
+    command = [sys.executable, "-m", "auv_cosim.cli", "sweep", SYSTEM, "--fmus", str(fmu_dir), "--workers", "1",
+               "--runs", "40", "--vary", "plant.uncertainty_seed=seed", "--sampling", "random", "--stop-time", "2",
+               "--metrics", "none", "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 120  # a hang guard: the first row comes after a few seconds
+        while len(rows(out / "results.csv") if (out / "results.csv").is_file() else []) < 1:
+            assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
+            time.sleep(0.2)
+        os.killpg(process.pid, signal.SIGINT)
+        err = process.communicate(timeout=60)[1].strip().splitlines()
+    finally:
+        _stop(process)
+    assert process.returncode == 130 and len(err) == 1, err
+    assert "runs done are kept in" in err[0] and "the same command resumes" in err[0]
+    assert 1 <= len(rows(out / "results.csv")) < 40

@@ -12,6 +12,8 @@ compared on common random numbers.
 import functools
 import json
 import math
+import signal
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +24,7 @@ from auv_cosim.master.plan import grid
 from auv_cosim.master.recorders import CsvRecorder
 from auv_cosim.master.session import Session
 from auv_cosim.ssp.scenarios import SYSTEMS
+from auv_cosim.stop_signals import Interrupted
 from auv_cosim.study.sweep import reduction
 from auv_cosim.study.sweep.engine import Engine
 from auv_cosim.study.sweep.figures import spec_shares, write_figures
@@ -183,14 +186,18 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
     skipped = len(checked) * len(drawn) - len(todo)
     kept = {(s.name, sample.index) for s, sample in todo[:keep_traces]}
     if todo:
-        with Engine(workers, scheduler) as engine:
-            plugins = {s.name: engine.load(s.archive) for s in checked}
-            size = chunk or max(1, min(50, math.ceil(len(todo) / (4 * engine.worker_count()))))
-            work = [(plugins[s.name], _job(s, sample, varies, columns, (s.name, sample.index) in kept))
-                    for s, sample in todo]
-            by_key = {(s.name, sample.index): sample for s, sample in todo}
-            for outcome in engine.run(work, size, progress):
-                _record(table, outcome, by_key[outcome.key], varies, columns, out)
+        try:
+            with Engine(workers, scheduler) as engine:
+                plugins = {s.name: engine.load(s.archive) for s in checked}
+                size = chunk or max(1, min(50, math.ceil(len(todo) / (4 * engine.worker_count()))))
+                work = [(plugins[s.name], _job(s, sample, varies, columns, (s.name, sample.index) in kept))
+                        for s, sample in todo]
+                by_key = {(s.name, sample.index): sample for s, sample in todo}
+                for outcome in engine.run(work, size, progress):
+                    _record(table, outcome, by_key[outcome.key], varies, columns, out)
+        except KeyboardInterrupt as error:
+            raise Interrupted(f"interrupted: the {len(table.rows)} runs done are kept in {table.finish()}; the "
+                              "same command resumes the sweep", getattr(error, "signum", signal.SIGINT)) from None
     path = table.finish()
     records = table.records()
     figures = write_figures(records, [s.name for s in checked], columns, [v.name for v in varies], spec_list, out)
@@ -213,7 +220,8 @@ def _record(table, outcome, sample, varies, columns, out):
 
 
 def sweep_cli(args):
-    """`auv-cosim sweep`: run it, print the table, the figures and the counts (and the spec shares)."""
+    """`auv-cosim sweep`: run it, print the table, the figures and the counts (and the spec shares); returns the
+    exit code: 1 when, with --spec, a run is out of spec (a failed run is; one line on stderr), else 0."""
     result = sweep(args.system, vary=args.vary, sampling=args.sampling, runs=args.runs, seed=args.seed,
                    stop_time=args.stop_time, metrics=args.metrics, out=args.out, keep_traces=args.keep_traces,
                    workers=args.workers, scheduler=args.scheduler, chunk=args.chunk, specs=args.spec,
@@ -223,3 +231,9 @@ def sweep_cli(args):
         print(path)
     for system, shares in result.shares.items():
         print(f"{system}: {shares[0]:.1%} of runs within every spec")
+    outside = [f"{system} {1.0 - shares[0]:.1%}" for system, shares in result.shares.items() if shares[0] < 1.0]
+    if outside:
+        print(f"auv-cosim sweep: runs out of spec (failed runs included): {', '.join(outside)}; see {result.table}",
+              file=sys.stderr)
+        return 1
+    return 0

@@ -16,12 +16,18 @@ the chunk's jobs are retried one by one, and a job that kills its worker alone i
 import hashlib
 import logging
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 from auv_cosim.study.sweep.worker import Outcome, SystemPlugin, run_chunk
 
 CONNECT_TIMEOUT = 30.0  # s to reach a scheduler, and for its first worker to appear
+# A local cluster nobody asked to watch has no dashboard; its scheduler's HTTP server (which distributed
+# starts even then, on 8787 when the address is None, warning "Port 8787 is already in use" whenever another
+# cluster runs) listens on a free local port instead.
+QUIET_HTTP = "127.0.0.1:0"
 
 
 class Engine:
@@ -33,24 +39,44 @@ class Engine:
         self.cluster = None
         self.client = None
         self.plugins = {}  # archive path -> plugin name
+        self.scratch = None  # a local cluster's folder: Dask's worker folders and the workers' temporary files
 
     def __enter__(self):
+        try:
+            return self._start()
+        except BaseException as error:  # Ctrl-C while starting: what has started is closed again
+            self.__exit__(type(error), error, None)
+            raise
+
+    def _start(self):
         from distributed import Client, LocalCluster
 
         if self.scheduler is None:
+            self.scratch = tempfile.mkdtemp(prefix="auvcosim_dask_")
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR,
-                                        env={"OMP_NUM_THREADS": "1"})
+                                        dashboard_address=QUIET_HTTP, scheduler_kwargs={"dashboard": False},
+                                        silence_logs=logging.ERROR, local_directory=self.scratch,
+                                        env={"OMP_NUM_THREADS": "1", "TMPDIR": self.scratch})
             self.client = Client(self.cluster)
         else:
             self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
             self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
         return self
 
-    def __exit__(self, *exc):
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+    def __exit__(self, kind, *exc):
+        if kind is not None and issubclass(kind, KeyboardInterrupt):
+            # the caller says in one line what was kept; the workers the Ctrl-C stopped too, and the futures that
+            # were talking to them, would each log an error while the cluster closes (and until the process ends)
+            for name in ("distributed", "asyncio"):
+                logging.getLogger(name).setLevel(logging.CRITICAL)
+        try:
+            if self.client is not None:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            if self.scratch is not None:
+                shutil.rmtree(self.scratch, ignore_errors=True)
         return False
 
     def worker_count(self):
