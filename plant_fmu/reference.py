@@ -35,6 +35,11 @@ import math
 SIGNAL_MODES = frozenset({"constant", "steps", "sine", "steps_limited"})
 STEP_MODES = frozenset({"steps", "steps_limited"})  # the square waves
 SETTLED = 60.0  # a response older than 60 time constants has settled to rounding
+# A time this close before a switch is at it [s]. An importer may accumulate its communication points, t += h
+# (Ecos: its fixed_step_algorithm's step returns currentTime + stepSize), which at h = 1e-3 puts t = 10 s at
+# 10 - 1e-13 and t = 50 s at 50 - 3e-11: without this the switch would come one step late there. 1e-9 s is the
+# 1e-6 of a 1e-3 s step within which the FMUs take a communication point for their own (auv_cosim.fmi.slave).
+SWITCH_TIME_TOLERANCE = 1e-9
 MAX_RECENT_SWITCHES = 100  # 'steps': switches summed per call at most (a shorter period is refused)
 SHORTEST_PERIOD = SETTLED / MAX_RECENT_SWITCHES  # of a 'steps' signal, in time constants of its response
 
@@ -206,15 +211,15 @@ class Signal:
 
     def switches(self, t, settled_time):
         """STEP_MODES: (number of switches up to t, [(sign, age)] of those younger than settled_time and of the
-        last one)."""
-        if t < self.start_time:
+        last one); a switch within SWITCH_TIME_TOLERANCE after t counts, at age 0."""
+        if t < self.start_time - SWITCH_TIME_TOLERANCE:
             return 0, []
         if self.period > 0.0:
-            count = math.floor((t - self.start_time) / self.period) + 1
+            count = math.floor((t + SWITCH_TIME_TOLERANCE - self.start_time) / self.period) + 1
             oldest = max(0, count - 1 - math.ceil(settled_time / self.period))
         else:
             count, oldest = 1, 0
-        return count, [(1.0 if k % 2 == 0 else -1.0, t - (self.start_time + k * self.period))
+        return count, [(1.0 if k % 2 == 0 else -1.0, max(0.0, t - (self.start_time + k * self.period)))
                        for k in range(oldest, count)]
 
     def _steps(self, t):

@@ -23,11 +23,12 @@ from lxml import etree
 from pythonfmu import FmuBuilder
 
 from auv_cosim.controller_fmu import paper_gains as paper
-from auv_cosim.plant_fmu import third_order
+from auv_cosim.plant_fmu import reference, third_order
 from auv_cosim.importers import drivers as importers
 from auv_cosim.master import simulate
 from auv_cosim.ssp.scenarios import OBSERVER_PARAMETERS, plane_parameters
 from auv_cosim.ssp.writer import NAMESPACES, OSP_ANNOTATION, PARAMETER_SET
+from tests.native_support import native_folder
 
 ROOT = Path(__file__).resolve().parent.parent
 C_HOST_SOURCE = ROOT / "tests" / "c_host" / "fmi2_host.c"
@@ -344,6 +345,32 @@ def test_auv_archive_in_tool_against_master_jacobi(auv_runs, tool):
         tolerance = 1e-10 if name.endswith(".u") else 1e-12
         assert _max_difference(theirs, ours, name) <= tolerance, name
 
+
+
+def test_a_switch_on_an_accumulated_time_is_not_a_step_late():
+    """Ecos' communication points are accumulated (its fixed_step_algorithm returns currentTime + stepSize): the
+    10000th is 10 - 1e-13. The depth step at 10 s must be there at that point as at 10.0, the master's."""
+    accumulated = 0.0
+    for _ in range(10000):
+        accumulated += 1e-3
+    assert accumulated < 10.0
+    signal = reference.Signal("steps_limited", amplitude=1.0, start_time=10.0, period=20.0, rate_limit=0.1,
+                              acceleration_limit=0.1, jerk_time=1.0)
+    assert signal.switches(accumulated, 0.0) == signal.switches(10.0, 0.0) == (1, [(1.0, 0.0)])
+
+
+def test_auv_archive_in_ecos_over_the_whole_run(fmu_dir):
+    """The native variant of the AUV system, 100 s in Ecos and in our master (Jacobi): the depth steps at 10, 50
+    and 90 s, which Ecos' accumulated t reaches 1e-13 s and 3e-11 s early and 7e-11 s late, come at the same step. Measured:
+    3e-11 on the states, 2e-9 on u (|u| ~ 30); with the step one step late, diving.u differed by 64 rad."""
+    path = str(native_folder(fmu_dir) / f"{AUV_SYSTEM}.ssp")
+    names = list(AUV_STEERING + AUV_DIVING) + ["reference.z_r"]
+    ours = simulate(path, step=SSP_STEP, coupling="jacobi", outputs=names)[1:]
+    theirs = importers.run_isolated(importers.run_ssp_ecos, path, 100.0, SSP_STEP, names)
+    assert len(theirs) == len(ours) == 100000
+    for name in names:
+        tolerance = 1e-8 if name.endswith(".u") else 1e-10
+        assert _max_difference(theirs, ours, name) <= tolerance, name
 
 # -- a mixed system: our controller, a plant FMU from an independent script ------------
 # The plant is written here from eq. (32) alone (x1' = x2, x2' = x3, x3' = u + d)

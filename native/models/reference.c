@@ -23,6 +23,7 @@
 #include "fmu_variables.h"
 
 #define SETTLED 60.0             /* a response older than 60 time constants has settled to rounding */
+#define SWITCH_TIME_TOLERANCE 1e-9 /* s: a time this close before a switch is at it (plant_fmu/reference.py) */
 #define MAX_RECENT_SWITCHES 100  /* 'steps': switches summed per call at most */
 #define SHORTEST_PERIOD 0.6      /* SETTLED / MAX_RECENT_SWITCHES */
 #define MAX_KNOTS 7
@@ -257,15 +258,16 @@ static int signal_init(Signal *signal, const Values *p, const SignalReferences *
     return 0;
 }
 
-/* The number of switches up to t, and the first k of those younger than settled_time (and the last one). */
+/* The number of switches up to t, and the first k of those younger than settled_time (and the last one); a switch
+   within SWITCH_TIME_TOLERANCE after t counts, at age 0 (switch_age). */
 static double switches(const Signal *signal, double t, double settled_time, double *oldest)
 {
-    if (t < signal->start_time) {
+    if (t < signal->start_time - SWITCH_TIME_TOLERANCE) {
         *oldest = 0.0;
         return 0.0;
     }
     if (signal->period > 0.0) {
-        double count = floor((t - signal->start_time) / signal->period) + 1.0;
+        double count = floor((t + SWITCH_TIME_TOLERANCE - signal->start_time) / signal->period) + 1.0;
         *oldest = python_max(0.0, count - 1.0 - ceil(settled_time / signal->period));
         return count;
     }
@@ -277,7 +279,7 @@ static double switch_sign(double k) { return fmod(k, 2.0) == 0.0 ? 1.0 : -1.0; }
 
 static double switch_age(const Signal *signal, double t, double k)
 {
-    return t - (signal->start_time + k * signal->period);
+    return python_max(0.0, t - (signal->start_time + k * signal->period));
 }
 
 static double direction(const Signal *signal, double sign)
