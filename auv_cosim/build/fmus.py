@@ -5,7 +5,8 @@ auv_cosim.plant_fmu and auv_cosim.controller_fmu are bundled under names unique 
 and the package ``auvcosim_<fmu>_lib``), because all pythonfmu FMUs in one
 process share one interpreter and import by module name. After pythonfmu has
 written the FMU, the build adds units (UnitDefinitions and ``unit`` attributes)
-and replaces the Linux binary by the status shim that returns fmi2Error.
+and replaces the Linux binary by the status shim that returns fmi2Error, and adds the licences
+(documentation/licenses/).
 """
 import importlib
 import re
@@ -21,6 +22,7 @@ import fmpy
 from pythonfmu import FmuBuilder
 
 from auv_cosim import registry
+from auv_cosim.build.licenses import licence_entries
 from auv_cosim.fmi.calling_sequence import c_header
 
 SHIM_SOURCE = Path(__file__).with_name("fmi2_status_shim.c")
@@ -114,7 +116,8 @@ def _complete_model_description(xml_bytes):
 
 
 def complete_fmu(fmu_path, shim):
-    """Rewrite a pythonfmu FMU archive with units and the status shim as its Linux binary."""
+    """Rewrite a pythonfmu FMU archive with units, the status shim as its Linux binary and the licences
+    (auv_cosim.build.licenses)."""
     with zipfile.ZipFile(fmu_path) as archive:
         entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
         identifier = ET.fromstring(archive.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
@@ -127,6 +130,8 @@ def complete_fmu(fmu_path, shim):
                 archive.writestr("binaries/linux64/libpythonfmu-export.so", data)
                 data = shim.read_bytes()
             archive.writestr(info.filename, data)
+        for name, text in licence_entries(pythonfmu=True).items():
+            archive.writestr(name, text)
 
 
 def build_fmu(fmu, destination, shim):

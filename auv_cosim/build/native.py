@@ -31,6 +31,7 @@ from pathlib import Path
 
 from auv_cosim import registry
 from auv_cosim.build.fmus import BuildError, build_all
+from auv_cosim.build.licenses import licence_entries
 from auv_cosim.fmi import calling_sequence, checks
 
 LAYER_FILES = ("fmi/fmi2_layer.c", "fmi/values.c", "fmi/fmu_state.c", "fmi/layer.h", "fmi/model.h",
@@ -284,6 +285,8 @@ def build_native_fmu(fmu, destination, python_fmu, win64=None):
                 archive.write(dll, f"binaries/win64/{fmu}.dll")
             for file in sorted(sources.iterdir()):
                 archive.write(file, f"sources/{file.name}")
+            for name, text in licence_entries(pythonfmu=False).items():
+                archive.writestr(name, text)
     return path
 
 
