@@ -81,6 +81,13 @@ def compile_support(directory):
     return output
 
 
+def _output_unit(slave, variable):
+    """The unit the SSD gives the output's connector (for a generic controller: the unit of what it is joined
+    to, e.g. rad for a fin command), else the one its FMU declares."""
+    connector = slave.component.connectors.get(variable.name)
+    return (connector.unit if connector is not None and connector.unit else variable.unit) or ""
+
+
 def system_config(structure, slaves, folders):
     """system.json: what the master computes from the SSD, for a run inside the FMU."""
     plan = Plan(structure, slaves, outputs_wanted(slaves, None), "gauss-seidel")
@@ -98,7 +105,7 @@ def system_config(structure, slaves, folders):
                            "inputs": [list(entry) for entry in plan.inputs[index]]})
         for name in names:
             variable = slave.variables[name]
-            outputs.append([f"{slave.name}.{name}", variable.unit or "", variable.description or name])
+            outputs.append([f"{slave.name}.{name}", _output_unit(slave, variable), variable.description or name])
         bound = {}
         for parameter in slave.component.parameters:  # a later binding wins, as when the master sets them in order
             bound[parameter.name] = parameter
