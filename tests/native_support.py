@@ -28,9 +28,14 @@ def native_folder(fmu_dir):
     return folder
 
 
+# the FMUs extracted for Driven, in one folder removed when the test session ends (the libraries stay loaded
+# until then, so not earlier)
+_EXTRACTED = tempfile.TemporaryDirectory(prefix="auvcosim_native_test_")
+
+
 @functools.lru_cache(maxsize=None)
 def _extracted(path):
-    return extract(str(path), tempfile.mkdtemp(prefix="auvcosim_native_test_")), read_model_description(str(path))
+    return extract(str(path), tempfile.mkdtemp(dir=_EXTRACTED.name)), read_model_description(str(path))
 
 
 class Driven:
