@@ -152,6 +152,13 @@ DESIGN_OPTIONS = ("plane", "u0", "fin_limit", "fin_rate", "fin_lag", "disturbanc
                   "poles", "phase_margin", "margin")  # the arguments of auv_cosim.design.rule.specify
 
 
+# The defaults (no current, no uncertainty) give the observers nothing to estimate: said after the design.
+NOTHING_TO_OBSERVE = ("note: no current (--current or --disturbance) and no --uncertainty: this design is for a "
+                      "vehicle without either, so the observers get zero gains (signDO K1, STA K3 and K4) and nothing "
+                      "is robust; e.g. --current slow --current-scale 0.1 --uncertainty 0.2 (the paper's slow current "
+                      "at a tenth, +-20 % on the vehicle) fits the fins on both planes")
+
+
 def _design(args):
     """`auv-cosim design`: print the design of a plane and its verdict, write the .ssv; DesignError if it does
     not fit (one line, exit 2)."""
@@ -166,6 +173,8 @@ def _design(args):
     if not design.feasible:
         raise DesignError("; ".join(design.problems))
     print("\n".join(design_lines(design)))
+    if not (options.get("disturbance") or options.get("current") not in (None, "none") or options.get("uncertainty")):
+        print(NOTHING_TO_OBSERVE)
     if args.out:
         print(f"wrote {write_parameter_set(design, args.out)}")
 

@@ -134,3 +134,10 @@ def test_what_the_readmes_examples_write_is_ignored_by_git():
     ignored = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", *sorted(paths)],
                              capture_output=True, text=True).stdout.split()
     assert sorted(ignored) == sorted(paths)
+
+
+def test_design_says_when_its_defaults_leave_the_observers_nothing_to_do(capsys):
+    assert main(["design", "--plane", "diving"]) == 0
+    assert "observers get zero gains" in capsys.readouterr().out
+    assert main(["design", "--plane", "diving", "--current", "slow", "--current-scale", "0.1", "--uncertainty", "0.2"]) == 0
+    assert "observers get zero gains" not in capsys.readouterr().out  # the example the note gives fits
