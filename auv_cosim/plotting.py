@@ -318,6 +318,8 @@ def _draw_panel(ax, table, panel):
         if panel.scale == "symlog":  # a log axis makes the largest value hard to read: the legend gives it
             legend += f", max |{line.legend}| = {float(abs(values).max()):.3g} {panel.unit}"
         ax.plot(time, values, label=_plain(legend), gid=f"{line.role}:{line.column}", **style)
+    if panel.scale == "symlog":
+        _mark_peaks(ax, table, panel)
     labelled = set()
     for mark in panel.marks:
         ax.axhline(mark.value, color="tab:red", linestyle="-.", linewidth=1.3, zorder=MARK_Z, gid="mark",
@@ -336,15 +338,29 @@ def _draw_panel(ax, table, panel):
     ax.grid(True, alpha=0.3)
 
 
+def _mark_peaks(ax, table, panel):
+    """A triangle on the largest |value| of each signal of a symlog panel, where a log axis makes a peak hard
+    to read (the legend gives its value, the axis ends at it: _symlog)."""
+    for line in panel.lines:
+        if line.role == SIGNAL:
+            values = table[line.column]
+            at = int(abs(values).argmax())
+            ax.plot(table["time"][at], values[at], marker="v" if values[at] > 0 else "^", color="black",
+                    markersize=6, linestyle="none", zorder=MARK_Z, gid=f"peak:{line.column}", label="_nolegend_")
+
+
 def _symlog(ax, width):
-    """A symlog y axis, linear within +-width, ticked at 0, +-width and the powers of ten beyond it."""
+    """A symlog y axis, linear within +-width, ticked at 0, +-width, the powers of ten beyond it and the
+    largest |value| drawn, where the axis ends (so that the whole range shows and is labelled)."""
     from matplotlib.ticker import FixedLocator, NullLocator
 
     ax.set_yscale("symlog", linthresh=width)
-    top = max(abs(limit) for limit in ax.get_ylim())
+    top = max([abs(value) for line in ax.get_lines() if (line.get_gid() or "").startswith((f"{SIGNAL}:", f"{REFERENCE}:"))
+               for value in (min(line.get_ydata()), max(line.get_ydata()))] + [width])
     decades = [10.0 ** k for k in range(math.floor(math.log10(width)) + 1, math.ceil(math.log10(top)) + 1)
-               if 10.0 ** k > 3.0 * width]  # none closer than a factor 3 to the limit: labels would touch
-    ticks = [width] + decades
+               if 3.0 * width < 10.0 ** k < top / 3.0]  # none closer than a factor 3 to the ends: labels would touch
+    ticks = [width] + decades + ([float(f"{top:.3g}")] if top > 2.0 * width else [])
+    ax.set_ylim(-top * 1.02, top * 1.02)  # symmetric: the fin limits sit alike on both sides
     ax.yaxis.set_major_locator(FixedLocator([-t for t in reversed(ticks)] + [0.0] + ticks))
     ax.yaxis.set_major_formatter("{x:g}")
     ax.yaxis.set_minor_locator(NullLocator())

@@ -263,6 +263,19 @@ def test_fin_limit_marked_at_20_degrees_on_both_fin_panels(auv_figure):
         assert ax.get_yscale() == "symlog" and "fin limit" in " ".join(t.get_text() for t in ax.get_legend().texts)
 
 
+def test_a_fin_panel_draws_its_whole_range_and_marks_the_peak(auv_figure, short_runs):
+    """The log axis beyond the fin limit must not hide how far the command goes: the axis ends at the largest
+    |u| and a marker sits on it (before, the axis stopped at a decade and only the legend gave the peak)."""
+    table = short_runs["auv-fast2-sta"][1]
+    for column in FIN_PANELS:
+        ax = next(ax for ax in auv_figure.axes if any(line.get_gid() == f"{SIGNAL}:{column}" for line in ax.get_lines()))
+        peak = float(abs(table[column]).max())
+        low, high = ax.get_ylim()
+        assert -low >= peak and high >= peak and high <= 1.05 * peak
+        marker = next(line for line in ax.get_lines() if line.get_gid() == f"peak:{column}")
+        assert abs(marker.get_ydata()[0]) == peak
+
+
 def test_every_axis_has_a_unit_and_the_time_axis_is_in_seconds(auv_figure):
     for ax in auv_figure.axes:
         assert re.fullmatch(r".+ \[[^\]]+\]", ax.get_ylabel()), ax.get_ylabel()
