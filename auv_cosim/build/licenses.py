@@ -15,13 +15,14 @@ PROJECT_DISTRIBUTION = "auv-cosim"
 
 
 def _distribution_licence(name):
-    """The text of the first LICENSE file an installed distribution's metadata lists, or None."""
+    """The text of the LICENSE at the top of an installed distribution's metadata (.dist-info/licenses/LICENSE,
+    or .dist-info/LICENSE from older tools), or None."""
     try:
         files = importlib.metadata.distribution(name).files or []
     except importlib.metadata.PackageNotFoundError:
         return None
     for file in files:
-        if file.name.upper().startswith(("LICENSE", "LICENCE")) and ".dist-info" in str(file):
+        if file.parts[0].endswith(".dist-info") and tuple(file.parts[1:]) in (("licenses", "LICENSE"), ("LICENSE",)):
             return file.read_text(encoding="utf-8")
     return None
 
