@@ -17,9 +17,13 @@ import hashlib
 import logging
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
+
+from distributed import WorkerPlugin
 
 from auv_cosim.study.sweep.worker import Outcome, SystemPlugin, run_chunk
 
@@ -58,6 +62,7 @@ class Engine:
                                         silence_logs=logging.ERROR, local_directory=self.scratch,
                                         env={"OMP_NUM_THREADS": "1", "TMPDIR": self.scratch})
             self.client = Client(self.cluster)
+            self.client.register_plugin(InterruptsToTheClient(), name="auv-cosim-interrupts")
         else:
             self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
             self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
@@ -134,6 +139,16 @@ class Engine:
         finally:
             future.release()
         return outcomes
+
+
+class InterruptsToTheClient(WorkerPlugin):
+    """A local worker ignores SIGINT from when it has joined: Ctrl-C reaches the terminal's whole process group,
+    and the client, not each worker with a traceback of its own, stops the sweep and closes the cluster. (A
+    Ctrl-C in the seconds before, while the workers start, still reaches them.)"""
+
+    def setup(self, worker=None):
+        if threading.current_thread() is threading.main_thread():  # where a Nanny's worker runs its event loop
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _chunks(work, size):
