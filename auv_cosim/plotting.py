@@ -39,6 +39,7 @@ PANEL_WIDTH, PANEL_HEIGHT, HEADER = 6.4, 2.45, 0.8  # figure size per panel and 
 DPI = 100  # [dots per inch]
 LEGEND_COLUMNS = 4  # legend entries per row, above each panel under its title
 LEGEND_ROW = 13  # height of one legend row above a panel [points]
+LEGEND_WIDTH, LEGEND_ENTRY_EXTRA = 88, 8  # characters of a legend row a panel holds; per entry, its line and gap
 _UNREADABLE = (zipfile.BadZipFile, zlib.error, EOFError, OSError)
 
 
@@ -329,13 +330,23 @@ def _draw_panel(ax, table, panel):
     if panel.scale == "symlog":
         _symlog(ax, panel.linear_width)
         title += f"  (y: linear within \u00b1{panel.linear_width:g} {panel.unit}, log beyond)"
-    entries = len(panel.lines) + len(labelled)
-    rows = -(-entries // LEGEND_COLUMNS)
+    labels = [text for text in ax.get_legend_handles_labels()[1]]
+    columns = _legend_columns(labels)
+    rows = -(-len(labels) // columns)
     ax.set_title(_plain(title), loc="left", fontsize="medium", pad=4 + LEGEND_ROW * rows)
-    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=min(LEGEND_COLUMNS, entries), fontsize="small",
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=columns, fontsize="small",
               frameon=False, borderaxespad=0.1, handlelength=2.5)
     ax.set_ylabel(_plain(panel.ylabel))
     ax.grid(True, alpha=0.3)
+
+
+def _legend_columns(labels):
+    """Legend entries per row: up to LEGEND_COLUMNS, fewer where a row of them would be wider than its panel (a
+    wider legend collapses the figure's constrained layout)."""
+    columns = max(1, min(LEGEND_COLUMNS, len(labels)))
+    while columns > 1 and sum(sorted(map(len, labels))[-columns:]) + LEGEND_ENTRY_EXTRA * columns > LEGEND_WIDTH:
+        columns -= 1
+    return columns
 
 
 def _mark_peaks(ax, table, panel):

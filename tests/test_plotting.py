@@ -4,6 +4,7 @@ import csv
 import json
 import math
 import re
+import warnings
 import zipfile
 
 import numpy as np
@@ -274,6 +275,16 @@ def test_a_fin_panel_draws_its_whole_range_and_marks_the_peak(auv_figure, short_
         assert -low >= peak and high >= peak and high <= 1.05 * peak
         marker = next(line for line in ax.get_lines() if line.get_gid() == f"peak:{column}")
         assert abs(marker.get_ydata()[0]) == peak
+
+
+@pytest.mark.parametrize("name", ["auv-fast2-sta", "npsauv-beam-sta"])
+def test_the_legends_fit_their_panels(name, fmu_dir, short_runs, tmp_path):
+    """The npsauv fin panels have two commands with their peaks and the fin limit: in one row that legend is wider
+    than its panel and matplotlib's constrained layout collapses (it warns and draws the panels squeezed)."""
+    figure = build_figure(short_runs[name][1], read_layout(fmu_dir / f"{name}.ssp"), name)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="constrained_layout not applied")
+        figure.savefig(tmp_path / "plot.png", dpi=50)
 
 
 def test_every_axis_has_a_unit_and_the_time_axis_is_in_seconds(auv_figure):
