@@ -214,15 +214,16 @@ def _report(args):
 
 
 def _sweep(args):
-    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts.
-    With edits every system is edited first, into <out>/systems/ (kept: a resumed sweep runs the same files)."""
+    """`auv-cosim sweep`: a bad specification (auv_cosim.study.sweep.SweepError) exits 2 before any worker starts;
+    1 when, with --spec, a run is out of spec (the same rule as a check: 0 all pass, 1 a criterion fails). With
+    edits every system is edited first, into <out>/systems/ (kept: a resumed sweep runs the same files)."""
     from auv_cosim.master import resolve_system
     from auv_cosim.study.sweep import sweep_cli
 
     if _edits(args):
         args.system = [str(_edited(args, resolve_system(system, args.fmus), args.out / "systems"))
                        for system in args.system]
-    sweep_cli(args)
+    return sweep_cli(args)
 
 
 def _sweep_parser(commands):
@@ -261,6 +262,13 @@ DESIGN_OPTIONS = ("plane", "u0", "fin_limit", "fin_rate", "fin_lag", "disturbanc
                   "poles", "phase_margin", "margin")  # the arguments of auv_cosim.design.rule.specify
 
 
+# The defaults (no current, no uncertainty) give the observers nothing to estimate: said after the design.
+NOTHING_TO_OBSERVE = ("note: no current (--current or --disturbance) and no --uncertainty: this design is for a "
+                      "vehicle without either, so the observers get zero gains (signDO K1, STA K3 and K4) and nothing "
+                      "is robust; e.g. --current slow --current-scale 0.1 --uncertainty 0.2 (the paper's slow current "
+                      "at a tenth, +-20 % on the vehicle) fits the fins on both planes")
+
+
 def _design(args):
     """`auv-cosim design`: print the design of a plane and its verdict, write the .ssv; DesignError if it does
     not fit (one line, exit 2)."""
@@ -275,6 +283,8 @@ def _design(args):
     if not design.feasible:
         raise DesignError("; ".join(design.problems))
     print("\n".join(design_lines(design)))
+    if not (options.get("disturbance") or options.get("current") not in (None, "none") or options.get("uncertainty")):
+        print(NOTHING_TO_OBSERVE)
     if args.out:
         print(f"wrote {write_parameter_set(design, args.out)}")
 
@@ -390,7 +400,7 @@ def _handle(commands, args):
     if getattr(args, "native", False):
         args.fmus = args.fmus / "native"  # written by auv-cosim build (auv_cosim.builder.native)
     try:
-        code = args.handler(args)
+        code = args.handler(args)  # None: done; 1: done, but a criterion failed (`sweep --spec`)
     except KeyboardInterrupt as error:  # auv_cosim.master.Interrupted says when, and where the rows before are
         print(f"auv-cosim {args.command}: {str(error) or 'interrupted'}", file=sys.stderr)
         return 128 + getattr(error, "signum", signal.SIGINT)

@@ -39,6 +39,7 @@ PANEL_WIDTH, PANEL_HEIGHT, HEADER = 6.4, 2.45, 0.8  # figure size per panel and 
 DPI = 100  # [dots per inch]
 LEGEND_COLUMNS = 4  # legend entries per row, above each panel under its title
 LEGEND_ROW = 13  # height of one legend row above a panel [points]
+LEGEND_WIDTH, LEGEND_ENTRY_EXTRA = 88, 8  # characters of a legend row a panel holds; per entry, its line and gap
 _UNREADABLE = (zipfile.BadZipFile, zlib.error, EOFError, OSError)
 
 
@@ -318,6 +319,8 @@ def _draw_panel(ax, table, panel):
         if panel.scale == "symlog":  # a log axis makes the largest value hard to read: the legend gives it
             legend += f", max |{line.legend}| = {float(abs(values).max()):.3g} {panel.unit}"
         ax.plot(time, values, label=_plain(legend), gid=f"{line.role}:{line.column}", **style)
+    if panel.scale == "symlog":
+        _mark_peaks(ax, table, panel)
     labelled = set()
     for mark in panel.marks:
         ax.axhline(mark.value, color="tab:red", linestyle="-.", linewidth=1.3, zorder=MARK_Z, gid="mark",
@@ -327,24 +330,48 @@ def _draw_panel(ax, table, panel):
     if panel.scale == "symlog":
         _symlog(ax, panel.linear_width)
         title += f"  (y: linear within \u00b1{panel.linear_width:g} {panel.unit}, log beyond)"
-    entries = len(panel.lines) + len(labelled)
-    rows = -(-entries // LEGEND_COLUMNS)
+    labels = [text for text in ax.get_legend_handles_labels()[1]]
+    columns = _legend_columns(labels)
+    rows = -(-len(labels) // columns)
     ax.set_title(_plain(title), loc="left", fontsize="medium", pad=4 + LEGEND_ROW * rows)
-    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=min(LEGEND_COLUMNS, entries), fontsize="small",
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=columns, fontsize="small",
               frameon=False, borderaxespad=0.1, handlelength=2.5)
     ax.set_ylabel(_plain(panel.ylabel))
     ax.grid(True, alpha=0.3)
 
 
+def _legend_columns(labels):
+    """Legend entries per row: up to LEGEND_COLUMNS, fewer where a row of them would be wider than its panel (a
+    wider legend collapses the figure's constrained layout)."""
+    columns = max(1, min(LEGEND_COLUMNS, len(labels)))
+    while columns > 1 and sum(sorted(map(len, labels))[-columns:]) + LEGEND_ENTRY_EXTRA * columns > LEGEND_WIDTH:
+        columns -= 1
+    return columns
+
+
+def _mark_peaks(ax, table, panel):
+    """A triangle on the largest |value| of each signal of a symlog panel, where a log axis makes a peak hard
+    to read (the legend gives its value, the axis ends at it: _symlog)."""
+    for line in panel.lines:
+        if line.role == SIGNAL:
+            values = table[line.column]
+            at = int(abs(values).argmax())
+            ax.plot(table["time"][at], values[at], marker="v" if values[at] > 0 else "^", color="black",
+                    markersize=6, linestyle="none", zorder=MARK_Z, gid=f"peak:{line.column}", label="_nolegend_")
+
+
 def _symlog(ax, width):
-    """A symlog y axis, linear within +-width, ticked at 0, +-width and the powers of ten beyond it."""
+    """A symlog y axis, linear within +-width, ticked at 0, +-width, the powers of ten beyond it and the
+    largest |value| drawn, where the axis ends (so that the whole range shows and is labelled)."""
     from matplotlib.ticker import FixedLocator, NullLocator
 
     ax.set_yscale("symlog", linthresh=width)
-    top = max(abs(limit) for limit in ax.get_ylim())
+    top = max([abs(value) for line in ax.get_lines() if (line.get_gid() or "").startswith((f"{SIGNAL}:", f"{REFERENCE}:"))
+               for value in (min(line.get_ydata()), max(line.get_ydata()))] + [width])
     decades = [10.0 ** k for k in range(math.floor(math.log10(width)) + 1, math.ceil(math.log10(top)) + 1)
-               if 10.0 ** k > 3.0 * width]  # none closer than a factor 3 to the limit: labels would touch
-    ticks = [width] + decades
+               if 3.0 * width < 10.0 ** k < top / 3.0]  # none closer than a factor 3 to the ends: labels would touch
+    ticks = [width] + decades + ([float(f"{top:.3g}")] if top > 2.0 * width else [])
+    ax.set_ylim(-top * 1.02, top * 1.02)  # symmetric: the fin limits sit alike on both sides
     ax.yaxis.set_major_locator(FixedLocator([-t for t in reversed(ticks)] + [0.0] + ticks))
     ax.yaxis.set_major_formatter("{x:g}")
     ax.yaxis.set_minor_locator(NullLocator())

@@ -4,6 +4,7 @@ import csv
 import json
 import math
 import re
+import warnings
 import zipfile
 
 import numpy as np
@@ -173,6 +174,12 @@ def test_archive_carries_the_description_and_the_plot_reads_it(name, fmu_dir):
     assert layout.title == SYSTEMS[name].description
 
 
+def test_every_archive_carries_a_plot_description_the_plot_reads(fmu_dir):
+    titles = {name: read_layout(fmu_dir / f"{name}.ssp").title for name in SYSTEMS}  # SspError if one is too long
+    assert all(title and len(title) <= 200 for title in titles.values())
+    assert titles["auv-fast2-sta-fins"].startswith("NPS AUV II planes with real fins")
+
+
 def test_the_plot_follows_the_archive_not_the_table(fmu_dir, short_runs, tmp_path):
     own = {"format": 1, "panels": [{"title": "depth only", "quantity": "z", "unit": "m",
                                     "lines": [{"column": "plant.z"}, {"column": "reference.z_r",
@@ -255,6 +262,29 @@ def test_fin_limit_marked_at_20_degrees_on_both_fin_panels(auv_figure):
         assert low < values[0] and values[1] < high  # inside the axis: visible
         assert all(mark.get_zorder() > line.get_zorder() for mark in marks for line in _lines(ax, SIGNAL))
         assert ax.get_yscale() == "symlog" and "fin limit" in " ".join(t.get_text() for t in ax.get_legend().texts)
+
+
+def test_a_fin_panel_draws_its_whole_range_and_marks_the_peak(auv_figure, short_runs):
+    """The log axis beyond the fin limit must not hide how far the command goes: the axis ends at the largest
+    |u| and a marker sits on it (before, the axis stopped at a decade and only the legend gave the peak)."""
+    table = short_runs["auv-fast2-sta"][1]
+    for column in FIN_PANELS:
+        ax = next(ax for ax in auv_figure.axes if any(line.get_gid() == f"{SIGNAL}:{column}" for line in ax.get_lines()))
+        peak = float(abs(table[column]).max())
+        low, high = ax.get_ylim()
+        assert -low >= peak and high >= peak and high <= 1.05 * peak
+        marker = next(line for line in ax.get_lines() if line.get_gid() == f"peak:{column}")
+        assert abs(marker.get_ydata()[0]) == peak
+
+
+@pytest.mark.parametrize("name", ["auv-fast2-sta", "npsauv-beam-sta"])
+def test_the_legends_fit_their_panels(name, fmu_dir, short_runs, tmp_path):
+    """The npsauv fin panels have two commands with their peaks and the fin limit: in one row that legend is wider
+    than its panel and matplotlib's constrained layout collapses (it warns and draws the panels squeezed)."""
+    figure = build_figure(short_runs[name][1], read_layout(fmu_dir / f"{name}.ssp"), name)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="constrained_layout not applied")
+        figure.savefig(tmp_path / "plot.png", dpi=50)
 
 
 def test_every_axis_has_a_unit_and_the_time_axis_is_in_seconds(auv_figure):

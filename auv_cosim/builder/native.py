@@ -35,6 +35,7 @@ from pathlib import Path
 from auv_cosim import registry
 from auv_cosim.builder import c_data
 from auv_cosim.builder.fmus import BuildError, build_all
+from auv_cosim.builder.licenses import licence_entries
 from auv_cosim.fmi import calling_sequence, checks
 
 LAYER = "auv_cosim.fmi"  # the FMI 2.0 layer in C, in its c/ folder, beside the Python layer
@@ -303,6 +304,8 @@ def build_native_fmu(fmu, destination, python_fmu, win64=None):
                 archive.write(dll, f"binaries/win64/{fmu}.dll")
             for file in sorted(sources.iterdir()):
                 archive.write(file, f"sources/{file.name}")
+            for name, text in licence_entries(pythonfmu=False).items():
+                archive.writestr(name, text)
     return path
 
 
