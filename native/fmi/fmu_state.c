@@ -8,12 +8,17 @@
  * model is built, every variable's value (Real: 8 bytes, Integer and Boolean: 4, String: its length as
  * uint32 and its bytes), then the model's state struct (its size as uint32 and its bytes).
  * Integers are in the byte order of the machine that wrote them; a state moves between instances of the
- * same binary. Setting a state first decodes and checks it completely (header, identifier, length,
- * CRC, every value against its check, the fixed parameters of an initialised instance), and only then
- * changes the instance: a refused state leaves it as it was.
+ * same binary. The bytes are untrusted input (a CRC-32 stops accidents, not a crafted state): setting a
+ * state first decodes it with every length bounded by the bytes there are, then checks it completely
+ * (header, identifier, length, CRC; the FMI state, one of those a state is set in, and the model flag it
+ * implies; the times finite and in order; every value against its check; the fixed parameters of an
+ * initialised instance; the model's data: empty before initialisation, after it what the model's own
+ * model_check_state accepts against the model built from the state's parameters), and only then changes
+ * the instance: a refused state leaves it as it was.
  */
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -162,22 +167,35 @@ static double take_double(Reader *reader)
     return value;
 }
 
-/* A decoded state: its values point into the bytes (strings are copied only when it is applied). */
+/* A decoded state, owning its copies: the strings NUL-terminated, the model's data in an aligned buffer. */
 typedef struct {
     Mode mode;
     double start_time, time, previous_step;
     int model_ready;
     Value *values;
-    const unsigned char **string_bytes;
-    uint32_t *string_lengths;
-    const unsigned char *model;
+    void *model;
 } Decoded;
 
-/* One state bit, of the states in which an FMU state can be taken. */
+static void free_decoded(Decoded *decoded)
+{
+    if (decoded->values)
+        for (int i = 0; i < fmu_info.variable_count; i++)
+            if (fmu_info.variables[i].type == TYPE_STRING)
+                free(decoded->values[i].string);
+    free(decoded->values);
+    free(decoded->model);
+}
+
+/* The states in which an FMU state can be set: those in which it can be taken but error (FMI 2.0 gives the
+ * values of an instance in the error state for debugging only; auv_cosim/fmi/fmu_state.py refuses it too). */
+#define SETTABLE_MODES (STATE_instantiated | STATE_initializationMode | STATE_stepComplete | STATE_terminated)
+#define INITIALISED_MODES (STATE_stepComplete | STATE_terminated) /* the model is built: its data is a state */
+
+/* One state bit, of the states in which an FMU state can be set. */
 static int is_mode(int32_t mode)
 {
     unsigned bits = (unsigned)mode;
-    return mode > 0 && (bits & (bits - 1)) == 0 && (bits & ALLOWED_fmi2GetFMUstate) == bits;
+    return mode > 0 && (bits & (bits - 1)) == 0 && (bits & SETTABLE_MODES) == bits;
 }
 
 /* The header: magic, this FMU's identifier, the length, the CRC. 0, or 1 with the reason. */
@@ -188,14 +206,14 @@ static int check_header(const unsigned char *bytes, size_t size, Reader *payload
         return fail(message, "it is not an FMU state of an auv-cosim native FMU (no state header)");
     const unsigned char *name = bytes + magic;
     size_t rest = size - magic;
-    const unsigned char *end = memchr(name, '\0', rest);
+    const unsigned char *end = memchr(name, '\0', rest < 256 ? rest : 256);
     if (end == NULL)
         return fail(message, "it is damaged: its model identifier is cut");
     if ((size_t)(end - name) + 1 != identifier || memcmp(name, fmu_info.model_identifier, identifier) != 0)
         return fail(message, "it is a state of %.64s, not of a %s", (const char *)name, fmu_info.model_identifier);
     Reader reader = {bytes, size, magic + identifier, 0};
     uint32_t length = take_u32(&reader);
-    if (reader.short_read || size - reader.at != (size_t)length + 4)
+    if (reader.short_read || size - reader.at < 4 || size - reader.at - 4 != (size_t)length)
         return fail(message, "it is damaged: %zu bytes where its header announces %zu", size,
                     reader.at + (size_t)length + 4);
     uint32_t stored;
@@ -209,6 +227,23 @@ static int check_header(const unsigned char *bytes, size_t size, Reader *payload
     return 0;
 }
 
+/* A String variable's bytes as a NUL-terminated copy; 1 if cut, holding a NUL, or out of memory. */
+static int take_string(Reader *reader, const VariableInfo *info, char **text, Message *message)
+{
+    uint32_t length = take_u32(reader);
+    const unsigned char *bytes = take(reader, length);
+    if (reader->short_read)
+        return fail(message, "it is damaged: cut at variable %s (a string of %u bytes announced)", info->name,
+                    (unsigned)length);
+    if (memchr(bytes, '\0', length) != NULL)
+        return fail(message, "it is damaged: %s holds a NUL character", info->name);
+    if ((*text = malloc((size_t)length + 1)) == NULL)
+        return fail(message, "out of memory");
+    memcpy(*text, bytes, length);
+    (*text)[length] = '\0';
+    return 0;
+}
+
 static int decode_values(Reader *reader, Decoded *decoded, Message *message)
 {
     for (int i = 0; i < fmu_info.variable_count; i++) {
@@ -216,19 +251,22 @@ static int decode_values(Reader *reader, Decoded *decoded, Message *message)
         if (info->type == TYPE_REAL)
             decoded->values[i].real = take_double(reader);
         else if (info->type == TYPE_STRING) {
-            decoded->string_lengths[i] = take_u32(reader);
-            decoded->string_bytes[i] = take(reader, decoded->string_lengths[i]);
+            if (take_string(reader, info, &decoded->values[i].string, message))
+                return 1;
         } else
             decoded->values[i].integer = take_i32(reader);
         if (reader->short_read)
             return fail(message, "it is damaged: cut at variable %s", info->name);
     }
     uint32_t size = take_u32(reader);
-    if (size != model_state_size)
-        return fail(message, "its model state has %u bytes, this FMU's has %zu", (unsigned)size, model_state_size);
-    decoded->model = take(reader, model_state_size);
+    if (reader->short_read || size != model_state_size)
+        return fail(message, "its model data has %u bytes, this FMU's has %zu", (unsigned)size, model_state_size);
+    const unsigned char *model = take(reader, model_state_size);
     if (reader->short_read || reader->at != reader->size)
         return fail(message, "it is damaged: its payload does not end where its length says");
+    if ((decoded->model = malloc(model_state_size)) == NULL)
+        return fail(message, "out of memory");
+    memcpy(decoded->model, model, model_state_size);
     return 0;
 }
 
@@ -241,26 +279,20 @@ static int decode(Reader *reader, Decoded *decoded, Message *message)
     decoded->model_ready = take_i32(reader);
     if (reader->short_read)
         return fail(message, "it is damaged: cut in its header");
+    if (mode == (int32_t)STATE_error)
+        return fail(message, "it was taken in state error, after a failure: FMI 2.0 gives the values of that state "
+                    "for debugging only");
     if (!is_mode(mode))
-        return fail(message, "its FMI state %d is not one of the FMU's states", (int)mode);
+        return fail(message, "its FMI state %d is not one of the states a state is set in (instantiated, "
+                    "initializationMode, stepComplete, terminated)", (int)mode);
     decoded->mode = (Mode)mode;
     return decode_values(reader, decoded, message);
 }
 
-/* The string of a decoded String variable as a NUL-terminated copy (NULL if out of memory). */
-static char *string_copy(const Decoded *decoded, int i)
-{
-    char *text = malloc(decoded->string_lengths[i] + 1);
-    if (text) {
-        memcpy(text, decoded->string_bytes[i], decoded->string_lengths[i]);
-        text[decoded->string_lengths[i]] = '\0';
-    }
-    return text;
-}
-
+/* The times and the flags: finite, in order, and what the mode implies. */
 static int check_times(const Decoded *decoded, Message *message)
 {
-    char shown[40];
+    char shown[40], other[40];
     const double times[3] = {decoded->start_time, decoded->time, decoded->previous_step};
     const char *names[3] = {"start time", "time", "previous step"};
     for (int i = 0; i < 3; i++)
@@ -268,99 +300,104 @@ static int check_times(const Decoded *decoded, Message *message)
             format_real(shown, sizeof shown, times[i]);
             return fail(message, "its %s = %s is not a finite number", names[i], shown);
         }
-    if (decoded->previous_step < 0.0)
-        return fail(message, "its previous step %g is negative", decoded->previous_step);
-    if (decoded->model_ready != 0 && decoded->model_ready != 1)
-        return fail(message, "it is damaged: model flag %d", decoded->model_ready);
-    if ((decoded->mode & (STATE_stepComplete | STATE_stepFailed | STATE_stepCanceled)) && !decoded->model_ready)
-        return fail(message, "it is damaged: stepping without a model");
+    if (decoded->previous_step < 0.0) {
+        format_real(shown, sizeof shown, decoded->previous_step);
+        return fail(message, "its previous step %s is negative", shown);
+    }
+    int initialised = (decoded->mode & INITIALISED_MODES) != 0;
+    if (decoded->model_ready != initialised)
+        return fail(message, "it is damaged: model flag %d in state %s (the model is built exactly in stepComplete "
+                    "and terminated)", (int)decoded->model_ready,
+                    decoded->mode == STATE_instantiated ? "instantiated" : decoded->mode == STATE_initializationMode
+                    ? "initializationMode" : decoded->mode == STATE_stepComplete ? "stepComplete" : "terminated");
+    if (initialised && !(decoded->start_time <= decoded->time)) {
+        format_real(shown, sizeof shown, decoded->start_time);
+        format_real(other, sizeof other, decoded->time);
+        return fail(message, "its start time %s is after its time %s", shown, other);
+    }
+    if (!initialised && (decoded->time != 0.0 || decoded->previous_step != 0.0)) {
+        format_real(shown, sizeof shown, decoded->time);
+        format_real(other, sizeof other, decoded->previous_step);
+        return fail(message, "its time %s and previous step %s must be 0 before initialisation", shown, other);
+    }
     return 0;
 }
 
 /* Every value of the state is one this FMU can hold; an initialised instance keeps its fixed parameters. */
-static int check_decoded(const Instance *instance, Decoded *decoded, Message *message)
+static int check_variables(const Instance *instance, const Decoded *decoded, Message *message)
 {
-    if (check_times(decoded, message))
-        return 1;
     int keeps_parameters = instance->model_ready;
     char shown[40], here[40];
     for (int i = 0; i < fmu_info.variable_count; i++) {
         const VariableInfo *info = &fmu_info.variables[i];
         Value value = decoded->values[i];
-        char *text = NULL;
-        if (info->type == TYPE_STRING) {
-            text = string_copy(decoded, i);
-            if (text == NULL)
-                return fail(message, "out of memory");
-            if (strlen(text) != decoded->string_lengths[i]) {
-                free(text);
-                return fail(message, "it is damaged: %s holds a NUL character", info->name);
-            }
-            value.string = text;
-        }
-        int problem = 0;
         if (info->type == TYPE_REAL && !isfinite(value.real)) {
             format_real(shown, sizeof shown, value.real);
-            problem = fail(message, "%s = %s is not finite", info->name, shown);
-        } else if (info->type == TYPE_BOOLEAN && value.integer != 0 && value.integer != 1)
-            problem = fail(message, "%s = %d is not a Boolean", info->name, value.integer);
-        else if (info->causality == CAUSALITY_PARAMETER)
-            problem = check_value(info, &value, message);
-        if (!problem && keeps_parameters && info->causality == CAUSALITY_PARAMETER && !info->tunable) {
-            const Value *current = &instance->values[i];
-            int same = info->type == TYPE_REAL     ? value.real == current->real
-                       : info->type == TYPE_STRING ? strcmp(value.string, current->string) == 0
-                                                   : value.integer == current->integer;
-            if (!same) {
-                if (info->type == TYPE_REAL) {
-                    format_real(shown, sizeof shown, value.real);
-                    format_real(here, sizeof here, current->real);
-                    problem = fail(message, "it was taken with other parameters: %s = %s (here %s)", info->name,
-                                   shown, here);
-                } else if (info->type == TYPE_STRING)
-                    problem = fail(message, "it was taken with other parameters: %s = '%s' (here '%s')",
-                                   info->name, value.string, current->string);
-                else
-                    problem = fail(message, "it was taken with other parameters: %s = %d (here %d)", info->name,
-                                   value.integer, current->integer);
-            }
+            return fail(message, "%s = %s is not finite", info->name, shown);
         }
-        free(text);
-        if (problem)
+        if (info->type == TYPE_BOOLEAN && value.integer != 0 && value.integer != 1)
+            return fail(message, "%s = %d is not a Boolean", info->name, value.integer);
+        if (info->causality == CAUSALITY_PARAMETER && check_value(info, &value, message))
             return 1;
+        if (!keeps_parameters || info->causality != CAUSALITY_PARAMETER || info->tunable)
+            continue;
+        const Value *current = &instance->values[i];
+        if (info->type == TYPE_REAL && value.real != current->real) {
+            format_real(shown, sizeof shown, value.real);
+            format_real(here, sizeof here, current->real);
+            return fail(message, "it was taken with other parameters: %s = %s (here %s)", info->name, shown, here);
+        }
+        if (info->type == TYPE_STRING && strcmp(value.string, current->string) != 0)
+            return fail(message, "it was taken with other parameters: %s = '%.200s' (here '%s')", info->name,
+                        value.string, current->string);
+        if ((info->type == TYPE_INTEGER || info->type == TYPE_BOOLEAN) && value.integer != current->integer)
+            return fail(message, "it was taken with other parameters: %s = %d (here %d)", info->name, value.integer,
+                        current->integer);
     }
     return 0;
 }
 
-/* Copy the decoded state into the instance; 1 only if out of memory (the instance then unchanged). */
-static int apply(Instance *instance, const Decoded *decoded, Message *message)
+/* The model's data: none (all zero) before initialisation; after it, what model_check_state accepts against
+ * the model built from the state's own parameters. */
+static int check_model(const Decoded *decoded, Message *message)
 {
-    int count = fmu_info.variable_count;
-    char **strings = calloc((size_t)count, sizeof *strings);
-    if (strings == NULL)
+    const unsigned char *bytes = decoded->model;
+    if (!decoded->model_ready) {
+        for (size_t i = 0; i < model_state_size; i++)
+            if (bytes[i] != 0)
+                return fail(message, "its model data is not empty (byte %zu), but the model is built only when "
+                            "initialisation mode is left", i);
+        return 0;
+    }
+    void *built = calloc(1, model_state_size);
+    if (built == NULL)
         return fail(message, "out of memory");
-    for (int i = 0; i < count; i++)
-        if (fmu_info.variables[i].type == TYPE_STRING && (strings[i] = string_copy(decoded, i)) == NULL) {
-            for (int j = 0; j < i; j++)
-                free(strings[j]);
-            free(strings);
-            return fail(message, "out of memory");
-        }
-    for (int i = 0; i < count; i++) {
+    const Values values = {decoded->values};
+    Message why;
+    int problem = model_build(built, &values, &why) ? fail(message, "its parameters build no model: %s", why.text)
+                                                    : model_check_state(decoded->model, built, &values,
+                                                                        decoded->time, message);
+    free(built);
+    return problem;
+}
+
+/* Move the decoded state into the instance (the strings change owner): it cannot fail. */
+static void apply(Instance *instance, Decoded *decoded)
+{
+    for (int i = 0; i < fmu_info.variable_count; i++) {
         if (fmu_info.variables[i].type == TYPE_STRING) {
             free(instance->values[i].string);
-            instance->values[i].string = strings[i];
+            instance->values[i].string = decoded->values[i].string;
+            decoded->values[i].string = NULL;
         } else
             instance->values[i] = decoded->values[i];
     }
-    free(strings);
     instance->mode = decoded->mode;
     instance->start_time = decoded->start_time;
     instance->time = decoded->time;
     instance->previous_step = decoded->previous_step;
     instance->model_ready = decoded->model_ready;
     memcpy(instance->model, decoded->model, model_state_size);
-    return 0;
 }
 
 int restore_state(Instance *instance, const unsigned char *bytes, size_t size, Message *message)
@@ -370,17 +407,67 @@ int restore_state(Instance *instance, const unsigned char *bytes, size_t size, M
         return fail(message, "it is not an FMU state (NULL)");
     if (check_header(bytes, size, &payload, message))
         return 1;
-    int count = fmu_info.variable_count;
     Decoded decoded = {0};
-    decoded.values = calloc((size_t)count, sizeof *decoded.values);
-    decoded.string_bytes = calloc((size_t)count, sizeof *decoded.string_bytes);
-    decoded.string_lengths = calloc((size_t)count, sizeof *decoded.string_lengths);
-    int problem = decoded.values == NULL || decoded.string_bytes == NULL || decoded.string_lengths == NULL
-                      ? fail(message, "out of memory")
-                      : decode(&payload, &decoded, message) || check_decoded(instance, &decoded, message)
-                            || apply(instance, &decoded, message);
-    free(decoded.values);
-    free(decoded.string_bytes);
-    free(decoded.string_lengths);
+    decoded.values = calloc((size_t)fmu_info.variable_count, sizeof *decoded.values);
+    int problem = decoded.values == NULL ? fail(message, "out of memory")
+                  : decode(&payload, &decoded, message) || check_times(&decoded, message)
+                        || check_variables(instance, &decoded, message) || check_model(&decoded, message);
+    if (!problem)
+        apply(instance, &decoded);
+    free_decoded(&decoded);
     return problem;
+}
+
+/* -- the helpers of model_check_state (model.h) ------------------------------------------------------- */
+int check_same(const void *field, const void *built_field, size_t size, const char *name, Message *message)
+{
+    if (memcmp(field, built_field, size) == 0)
+        return 0;
+    return fail(message, "its model data %s is not what the state's parameters build", name);
+}
+
+int check_finite_field(double value, const char *name, Message *message)
+{
+    char shown[40];
+    if (isfinite(value))
+        return 0;
+    format_real(shown, sizeof shown, value);
+    return fail(message, "its model data %s = %s is not finite", name, shown);
+}
+
+int check_finite_fields(const double *values, int count, const char *name, Message *message)
+{
+    char label[200];
+    for (int i = 0; i < count; i++) {
+        snprintf(label, sizeof label, "%s[%d]", name, i);
+        if (check_finite_field(values[i], label, message))
+            return 1;
+    }
+    return 0;
+}
+
+int check_within(double value, double low, double high, const char *name, Message *message)
+{
+    char shown[40], low_text[40], high_text[40];
+    if (check_finite_field(value, name, message))
+        return 1;
+    if (low <= value && value <= high)
+        return 0;
+    format_real(shown, sizeof shown, value);
+    format_real(low_text, sizeof low_text, low);
+    format_real(high_text, sizeof high_text, high);
+    return fail(message, "its model data %s = %s is outside [%s, %s], the range the model keeps it in", name, shown,
+                low_text, high_text);
+}
+
+int check_output(double value, const Values *values, fmi2ValueReference vr, const char *name, Message *message)
+{
+    char shown[40], held[40];
+    double output = real_value(values, vr);
+    if (memcmp(&value, &output, sizeof value) == 0)
+        return 0;
+    format_real(shown, sizeof shown, value);
+    format_real(held, sizeof held, output);
+    return fail(message, "its model data %s = %s does not give its output %s = %s", name, shown,
+                fmu_info.variables[vr].name, held);
 }

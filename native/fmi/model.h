@@ -107,6 +107,24 @@ int model_build(void *state, const Values *parameters, Message *message);
 int model_start(void *state, double t0, const double *inputs, double *outputs, Message *message);
 /* Advance from t over h > 0 with the inputs held; the outputs at t + h. */
 int model_step(void *state, double t, double h, const double *inputs, double *outputs, Message *message);
+/* Whether state, the internal data of an FMU state being set (untrusted bytes, copied into an aligned
+ * struct), is data this model can hold at the FMU state's time: built is the model built by model_build from
+ * the FMU state's own parameters (already checked), so every field fixed at build time must equal built's,
+ * and every field that evolves must lie within what the model's invariants allow (finite, in its range,
+ * consistent with values, the FMU state's variables, and with time). 0, or 1 naming the field in the
+ * message. Called only for a state taken after initialisation; nothing of it is used before this returns 0. */
+int model_check_state(const void *state, const void *built, const Values *values, double time, Message *message);
+
+/* Helpers of model_check_state; each returns 0, or 1 naming the field (its model data <name>) and why. */
+int check_same(const void *field, const void *built_field, size_t size, const char *name, Message *message);
+int check_finite_field(double value, const char *name, Message *message);
+int check_finite_fields(const double *values, int count, const char *name, Message *message);
+/* low <= value <= high, value finite. */
+int check_within(double value, double low, double high, const char *name, Message *message);
+/* value equals the FMI variable's value in the state bit for bit (an output is what the model's data gives). */
+int check_output(double value, const Values *values, fmi2ValueReference vr, const char *name, Message *message);
+/* A field fixed when the model is built: it must be bit for bit what model_build gives for the parameters. */
+#define SAME(field) check_same(&state->field, &built->field, sizeof state->field, #field, message)
 
 #if defined(__GNUC__) && !defined(_WIN32)
 #pragma GCC visibility pop

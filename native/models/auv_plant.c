@@ -11,6 +11,7 @@
  * saturation flags.
  */
 #include <math.h>
+#include <stdio.h>
 
 #include "auv_planes.h"
 #include "fin_actuator.h"
@@ -226,5 +227,52 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
             return 1;
     }
     write_outputs(model, outputs);
+    return 0;
+}
+
+static int plane_check(const AuvPlane *state, const AuvPlane *built, const char *label, Message *message)
+{
+    char name[200];
+    snprintf(name, sizeof name, "%s.plant", label);
+    if (linear_plant3_check(&state->plant, &built->plant, name, message) || SAME(inv_sb) || SAME(s_da)
+        || SAME(s_db) || SAME(clamped) || SAME(has_actuator) || SAME(fin_limit))
+        return 1;
+    snprintf(name, sizeof name, "%s.actuator", label);
+    if (state->has_actuator ? fin_actuator_check(&state->actuator, &built->actuator, name, message)
+                            : SAME(actuator))
+        return 1;
+    const double held[3] = {state->command, state->delta, state->d};
+    snprintf(name, sizeof name, "%s (command, delta, d)", label);
+    if (check_finite_fields(held, 3, name, message))
+        return 1;
+    snprintf(name, sizeof name, "%s.delta", label);
+    if (state->has_actuator)
+        return check_within(state->delta, -state->actuator.limit, state->actuator.limit, name, message);
+    if (state->clamped)
+        return check_within(state->delta, -state->fin_limit, state->fin_limit, name, message);
+    return 0;
+}
+
+int model_check_state(const void *state, const void *built, const Values *values, double time, Message *message)
+{
+    (void)time;
+    const AuvPlant *model = state, *reference = built;
+    const fmi2ValueReference outputs[2][3] = {{VR_v, VR_r, VR_psi}, {VR_q, VR_theta, VR_z}};
+    const fmi2ValueReference applied[2] = {VR_delta_r_applied, VR_delta_s_applied};
+    const char *labels[2] = {"planes[0]", "planes[1]"};
+    char name[200];
+    for (int i = 0; i < 2; i++) {
+        const AuvPlane *plane = &model->planes[i];
+        if (plane_check(plane, &reference->planes[i], labels[i], message))
+            return 1;
+        for (int k = 0; k < 3; k++) {
+            snprintf(name, sizeof name, "%s.plant.x[%d]", labels[i], k);
+            if (check_output(plane->plant.x[k], values, outputs[i][k], name, message))
+                return 1;
+        }
+        snprintf(name, sizeof name, "%s.delta", labels[i]);
+        if (check_output(plane->delta, values, applied[i], name, message))
+            return 1;
+    }
     return 0;
 }

@@ -7,6 +7,9 @@
  * returns the exact mean angle over the step, the input of the plane's zero-order-hold map.
  */
 #include <math.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <string.h>
 
 #include "fin_actuator.h"
 
@@ -106,3 +109,14 @@ double fin_actuator_step(FinActuator *fin, double command, double h)
     }
     return clip(fin, integral / h);
 }
+
+int fin_actuator_check(const FinActuator *state, const FinActuator *built, const char *label, Message *message)
+{
+    char name[200];
+    snprintf(name, sizeof name, "%s (its limit, rate limit, time constant and ramp band)", label);
+    if (memcmp(state, built, offsetof(FinActuator, angle)) != 0)
+        return fail(message, "its model data %s is not what the state's parameters build", name);
+    snprintf(name, sizeof name, "%s.angle", label);
+    return check_within(state->angle, -state->limit, state->limit, name, message);
+}
+

@@ -23,6 +23,8 @@ typedef struct {
 int fin_actuator_init(FinActuator *fin, double limit, double rate_limit, double time_constant, Message *message);
 /* Move the fin over h under the held command; returns the exact mean angle over the step. */
 double fin_actuator_step(FinActuator *fin, double command, double h);
+/* model_check_state for a fin (named label): its constants as built, its angle within the stops. */
+int fin_actuator_check(const FinActuator *state, const FinActuator *built, const char *label, Message *message);
 
 #if defined(__GNUC__) && !defined(_WIN32)
 #pragma GCC visibility pop

@@ -3,6 +3,7 @@
  * operation for operation (see linear3.h).
  */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "linear3.h"
@@ -40,8 +41,14 @@ int expm(int n, const double *a, double *result, Message *message)
     }
     int squarings = 0;
     if (norm > 0.25) {
-        int exponent = (int)ceil(log2(norm / 0.25));
-        squarings = exponent > 0 ? exponent : 0;
+        double exponent = ceil(log2(norm / 0.25)); /* inf where norm / 0.25 overflows: Python's ceil raises */
+        if (!(exponent <= 1100.0)) {
+            char shown[40];
+            format_real(shown, sizeof shown, norm);
+            return fail(message, "matrix exponential of a matrix with norm %s: norm / 0.25 overflows (A h too large)",
+                        shown);
+        }
+        squarings = exponent > 0.0 ? (int)exponent : 0;
     }
     double scale = pow(2.0, (double)-squarings);
     for (int i = 0; i < n * n; i++)
@@ -111,4 +118,28 @@ int linear_plant3_step(LinearPlant3 *plant, double u, double d, double h, Messag
         plant->x[i] = plant->phi[i][0] * x1 + plant->phi[i][1] * x2 + plant->phi[i][2] * x3 + plant->g_u[i] * u
                       + plant->g_d[i] * d;
     return 0;
+}
+
+int linear_plant3_check(const LinearPlant3 *state, const LinearPlant3 *built, const char *label, Message *message)
+{
+    char name[200];
+    Message why;
+    snprintf(name, sizeof name, "%s.x", label);
+    if (check_same(state->a, built->a, sizeof state->a, label, message)
+        || check_same(state->b_u, built->b_u, sizeof state->b_u, label, message)
+        || check_same(state->b_d, built->b_d, sizeof state->b_d, label, message)
+        || check_finite_fields(state->x, 3, name, message))
+        return 1;
+    LinearPlant3 expected = *built;
+    snprintf(name, sizeof name, "%s.h", label);
+    if (state->h != 0.0) {
+        if (check_within(state->h, 0.0, INFINITY, name, message))
+            return 1;
+        if (zoh_discretise(&expected, state->h, &why))
+            return fail(message, "its model data %s = %g has no zero-order-hold map: %s", name, state->h, why.text);
+    }
+    snprintf(name, sizeof name, "%s (Phi and the gammas of its step h)", label);
+    return check_same(state->phi, expected.phi, sizeof state->phi, name, message)
+           || check_same(state->g_u, expected.g_u, sizeof state->g_u, name, message)
+           || check_same(state->g_d, expected.g_d, sizeof state->g_d, name, message);
 }

@@ -29,6 +29,9 @@ typedef struct {
 void linear_plant3_init(LinearPlant3 *plant, const double a[3][3], const double b_u[3], const double b_d[3],
                         const double x0[3]);
 int linear_plant3_step(LinearPlant3 *plant, double u, double d, double h, Message *message);
+/* model_check_state for a plant (named label): A and the b's as built, x finite, h 0 (with Phi and the gammas
+ * as built) or a positive step with Phi and the gammas exactly those of h. */
+int linear_plant3_check(const LinearPlant3 *state, const LinearPlant3 *built, const char *label, Message *message);
 
 #if defined(__GNUC__) && !defined(_WIN32)
 #pragma GCC visibility pop

@@ -10,6 +10,7 @@
  */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "fmu_variables.h"
 
@@ -128,4 +129,25 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
     advance(state, h);
     sample(state, inputs, outputs);
     return 0;
+}
+
+int model_check_state(const void *state_bytes, const void *built_bytes, const Values *values, double time,
+                      Message *message)
+{
+    (void)time;
+    const Lqi *state = state_bytes, *built = built_bytes;
+    const double sample[6] = {state->xi, state->error, state->demand, state->u_ff, state->u_fb, state->u};
+    if (SAME(row_dx) || SAME(row_x) || SAME(kx) || SAME(ki) || SAME(limited) || SAME(u_limit)
+        || check_finite_fields(sample, 6, "(xi, error, demand, u_ff, u_fb, u)", message))
+        return 1;
+    double demand = state->u_ff + state->u_fb, limit = state->u_limit, u = state->demand;
+    if (state->limited)
+        u = u > limit ? limit : u < -limit ? -limit : u;
+    if (memcmp(&demand, &state->demand, sizeof demand) != 0)
+        return fail(message, "its model data demand is not u_ff + u_fb");
+    if (memcmp(&u, &state->u, sizeof u) != 0)
+        return fail(message, "its model data u is not the demand as the limit gives it");
+    return check_output(state->u, values, VR_u, "u", message) || check_output(state->u_ff, values, VR_u_ff, "u_ff", message)
+           || check_output(state->u_fb, values, VR_u_fb, "u_fb", message)
+           || check_output(state->xi, values, VR_xi, "xi", message);
 }

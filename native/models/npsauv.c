@@ -15,6 +15,7 @@
  * w_r, the applied fins and n, the fins' saturation flags.
  */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "fin_actuator.h"
@@ -595,15 +596,16 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
     if (substeps(model, h, &count, message))
         return 1;
     double dt = h / count;
+    int substep_count = (int)count; /* 1 to MAX_SUBSTEPS */
     held[0] = n;
     current_ned(inputs[6], inputs[7], inputs[8], held + 1);
     if (!model->actuated) {
         fin_terms(&model->dynamics, fins, terms);
-        for (double k = 0.0; k < count; k++)
+        for (int k = 0; k < substep_count; k++)
             rk4_step(&model->dynamics, model->state, held, terms, dt);
     } else {
         double total[FIN_COUNT] = {0.0}, means[FIN_COUNT];
-        for (double k = 0.0; k < count; k++) {
+        for (int k = 0; k < substep_count; k++) {
             for (int i = 0; i < FIN_COUNT; i++)
                 means[i] = fin_actuator_step(&model->actuators[i], model->commands[i], dt);
             fin_terms(&model->dynamics, means, terms);
@@ -616,5 +618,36 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
     }
     set_applied(model, fins, n, inputs);
     write_outputs(model, outputs);
+    return 0;
+}
+
+int model_check_state(const void *state_bytes, const void *built_bytes, const Values *values, double time,
+                      Message *message)
+{
+    (void)time;
+    const NpsAuv *state = state_bytes, *built = built_bytes;
+    const fmi2ValueReference outputs[12] = {VR_u, VR_v, VR_w, VR_p, VR_q, VR_r,
+                                            VR_x, VR_y, VR_z, VR_phi, VR_theta, VR_psi};
+    char name[200];
+    if (SAME(dynamics) || SAME(internal_step) || SAME(fin_limit) || SAME(n_max) || SAME(limited) || SAME(actuated)
+        || check_finite_fields(state->state, 12, "state", message)
+        || check_finite_fields(state->commands, FIN_COUNT, "commands", message)
+        || check_finite_fields(state->applied, 9, "applied", message))
+        return 1;
+    for (int i = 0; i < 12; i++) {
+        snprintf(name, sizeof name, "state[%d]", i);
+        if (check_output(state->state[i], values, outputs[i], name, message))
+            return 1;
+    }
+    for (int i = 0; i < FIN_COUNT; i++) {
+        snprintf(name, sizeof name, "actuators[%d]", i);
+        if (state->actuated ? fin_actuator_check(&state->actuators[i], &built->actuators[i], name, message)
+                            : SAME(actuators[i]))
+            return 1;
+        snprintf(name, sizeof name, "applied[%d]", i);
+        double limit = state->actuated ? state->actuators[i].limit : state->fin_limit;
+        if (state->limited && check_within(state->applied[i], -limit, limit, name, message))
+            return 1;
+    }
     return 0;
 }

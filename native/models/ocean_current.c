@@ -13,6 +13,8 @@
  * Seeds: d_y seed, d_z seed + 1, Vc, beta_c, wc seed + 2, + 3, + 4.
  */
 #include <math.h>
+#include <stddef.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "fmu_variables.h"
@@ -241,4 +243,45 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
     (void)inputs;
     double end = t + h;
     return values_at(state, end, outputs, message);
+}
+
+/* A Gauss-Markov generator's samples: c_n the sample at n = floor(t / Ts) of the state's time (0 before the
+ * first), both within the limit, its random generator readable. */
+static int gauss_markov_check(const Generator *g, const char *label, double time, Message *message)
+{
+    char name[200], shown[40];
+    double position = floor(time / g->sample_time);
+    if (!(position < 4611686018427387904.0)) { /* 2^62: n is a long long */
+        format_real(shown, sizeof shown, time);
+        return fail(message, "its time %s is more Gauss-Markov samples after 0 than %s counts", shown, label);
+    }
+    long long expected = position > 0.0 ? (long long)position : 0;
+    if (g->n != expected)
+        return fail(message, "its model data %s.n = %lld is not the sample of its time (%lld)", label, g->n, expected);
+    snprintf(name, sizeof name, "%s.c_n", label);
+    if (check_within(g->c_n, -g->limit, g->limit, name, message))
+        return 1;
+    snprintf(name, sizeof name, "%s.c_next", label);
+    if (check_within(g->c_next, -g->limit, g->limit, name, message))
+        return 1;
+    snprintf(name, sizeof name, "%s.random", label);
+    return python_random_check(&g->random, name, message);
+}
+
+int model_check_state(const void *state, const void *built, const Values *values, double time, Message *message)
+{
+    (void)values;
+    const OceanCurrent *model = state, *reference = built;
+    char label[64];
+    for (int i = 0; i < GENERATORS; i++) {
+        const Generator *g = &model->generators[i], *b = &reference->generators[i];
+        snprintf(label, sizeof label, "generators[%d]", i);
+        if (memcmp(g, b, offsetof(Generator, n)) != 0)
+            return fail(message, "its model data %s (its kind and settings) is not what the state's parameters "
+                        "build", label);
+        if (g->kind == SINUSOID ? memcmp(g, b, sizeof *g) != 0 : gauss_markov_check(g, label, time, message))
+            return g->kind == SINUSOID ? fail(message, "its model data %s holds samples, but it is a sinusoid", label)
+                                       : 1;
+    }
+    return 0;
 }

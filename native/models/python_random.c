@@ -3,6 +3,7 @@
  * Nishimura, seeded by init_by_array, genrand_res53) and Lib/random.py's gauss (Python 3.11).
  */
 #include <math.h>
+#include <stdio.h>
 
 #include "python_random.h"
 
@@ -103,3 +104,15 @@ double python_random_gauss(PythonRandom *random, double mu, double sigma)
     }
     return mu + z * sigma;
 }
+
+int python_random_check(const PythonRandom *random, const char *label, Message *message)
+{
+    char name[200];
+    if (!(0 <= random->index && random->index <= MT_N))
+        return fail(message, "its model data %s.index = %d is not in [0, %d]", label, random->index, MT_N);
+    if (random->has_gauss_next != 0 && random->has_gauss_next != 1)
+        return fail(message, "its model data %s.has_gauss_next = %d is not 0 or 1", label, random->has_gauss_next);
+    snprintf(name, sizeof name, "%s.gauss_next", label);
+    return check_finite_field(random->gauss_next, name, message);
+}
+

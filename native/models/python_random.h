@@ -31,6 +31,9 @@ void python_random_seed(PythonRandom *random, uint32_t seed);
 double python_random_random(PythonRandom *random);
 /* random.Random.gauss(mu, sigma). */
 double python_random_gauss(PythonRandom *random, double mu, double sigma);
+/* model_check_state for a generator (named label): its index within the state words, its cache a flag and a
+ * finite value. */
+int python_random_check(const PythonRandom *random, const char *label, Message *message);
 
 #if defined(__GNUC__) && !defined(_WIN32)
 #pragma GCC visibility pop

@@ -26,6 +26,7 @@
 #define MAX_RECENT_SWITCHES 100  /* 'steps': switches summed per call at most */
 #define SHORTEST_PERIOD 0.6      /* SETTLED / MAX_RECENT_SWITCHES */
 #define MAX_KNOTS 7
+#define MAX_SWITCHES 4611686018427387904.0 /* 2^62: a signal's switches are counted in a long long */
 
 typedef enum { MODE_CONSTANT, MODE_STEPS, MODE_SINE, MODE_STEPS_LIMITED } SignalMode;
 
@@ -257,27 +258,38 @@ static int signal_init(Signal *signal, const Values *p, const SignalReferences *
     return 0;
 }
 
-/* The number of switches up to t, and the first k of those younger than settled_time (and the last one). */
-static double switches(const Signal *signal, double t, double settled_time, double *oldest)
+/* The number of switches up to t and the first of those younger than settled_time (Signal.switches, whose
+ * counts are Python integers): 0, or 1 with the message where t is so far past the start that the count
+ * would pass MAX_SWITCHES. The counts are integers, so that a loop over switches always ends. */
+static int switches(const Signal *signal, double t, double settled_time, long long *count, long long *oldest,
+                    Message *message)
 {
-    if (t < signal->start_time) {
-        *oldest = 0.0;
-        return 0.0;
+    *count = *oldest = 0;
+    if (t < signal->start_time)
+        return 0;
+    if (!(signal->period > 0.0)) {
+        *count = 1;
+        return 0;
     }
-    if (signal->period > 0.0) {
-        double count = floor((t - signal->start_time) / signal->period) + 1.0;
-        *oldest = python_max(0.0, count - 1.0 - ceil(settled_time / signal->period));
-        return count;
+    double periods = floor((t - signal->start_time) / signal->period);
+    if (!(periods < MAX_SWITCHES)) {
+        char shown_t[40], shown_period[40];
+        format_real(shown_t, sizeof shown_t, t);
+        format_real(shown_period, sizeof shown_period, signal->period);
+        return fail(message, "t = %s is %.3g periods of %s s past the first switch: at most 2^62 switches are "
+                    "counted", shown_t, periods, shown_period);
     }
-    *oldest = 0.0;
-    return 1.0;
+    *count = (long long)periods + 1;
+    long long recent = (long long)ceil(settled_time / signal->period); /* <= MAX_RECENT_SWITCHES: check_period */
+    *oldest = *count - 1 - recent > 0 ? *count - 1 - recent : 0;
+    return 0;
 }
 
-static double switch_sign(double k) { return fmod(k, 2.0) == 0.0 ? 1.0 : -1.0; }
+static double switch_sign(long long k) { return k % 2 == 0 ? 1.0 : -1.0; }
 
-static double switch_age(const Signal *signal, double t, double k)
+static double switch_age(const Signal *signal, double t, long long k)
 {
-    return t - (signal->start_time + k * signal->period);
+    return t - (signal->start_time + (double)k * signal->period);
 }
 
 static double direction(const Signal *signal, double sign)
@@ -285,27 +297,33 @@ static double direction(const Signal *signal, double sign)
     return signal->amplitude >= 0.0 ? sign : -sign;
 }
 
-static void limited_steps(const Signal *signal, double t, double out[4])
+static int limited_steps(const Signal *signal, double t, double out[4], Message *message)
 {
-    double oldest, count = switches(signal, t, 0.0, &oldest);
-    if (count == 0.0) {
+    long long oldest, count;
+    if (switches(signal, t, 0.0, &count, &oldest, message))
+        return 1;
+    if (count == 0) {
         out[0] = signal->offset, out[1] = out[2] = out[3] = 0.0;
-        return;
+        return 0;
     }
-    double last = count - 1.0, y[4];
+    long long last = count - 1;
+    double y[4];
     transition_at(&signal->transition, switch_age(signal, t, last), y);
     double way = direction(signal, switch_sign(last));
-    out[0] = signal->offset + signal->amplitude * fmod(count - 1.0, 2.0) + way * y[0];
+    out[0] = signal->offset + signal->amplitude * (double)(last % 2) + way * y[0];
     out[1] = way * y[1], out[2] = way * y[2], out[3] = way * y[3];
+    return 0;
 }
 
-static void smoothed_steps(const Signal *signal, double t, double out[4])
+static int smoothed_steps(const Signal *signal, double t, double out[4], Message *message)
 {
-    double oldest, count = switches(signal, t, SETTLED * signal->tau, &oldest);
+    long long oldest, count;
+    if (switches(signal, t, SETTLED * signal->tau, &count, &oldest, message))
+        return 1;
     double a = 1.0 / signal->tau;
     double a3 = a * a * a;
-    double y = fmod(count, 2.0), dy = 0.0, ddy = 0.0, dddy = 0.0;
-    for (double k = oldest; k < count; k++) {
+    double y = (double)(count % 2), dy = 0.0, ddy = 0.0, dddy = 0.0;
+    for (long long k = oldest; k < count; k++) {
         double sign = switch_sign(k), s = switch_age(signal, t, k);
         double decay = exp(-a * s);
         double a_s = a * s;
@@ -316,6 +334,7 @@ static void smoothed_steps(const Signal *signal, double t, double out[4])
     }
     double amp = signal->amplitude;
     out[0] = signal->offset + amp * y, out[1] = amp * dy, out[2] = amp * ddy, out[3] = amp * dddy;
+    return 0;
 }
 
 static int derivatives(const Signal *signal, double t, double out[4], Message *message)
@@ -339,10 +358,8 @@ static int derivatives(const Signal *signal, double t, double out[4], Message *m
         return 0;
     }
     if (signal->mode == MODE_STEPS_LIMITED)
-        limited_steps(signal, t, out);
-    else
-        smoothed_steps(signal, t, out);
-    return 0;
+        return limited_steps(signal, t, out, message);
+    return smoothed_steps(signal, t, out, message);
 }
 
 /* -- the sway response ------------------------------------------------------------------------------ */
@@ -468,27 +485,31 @@ static double smoothed_switch(const SwayDynamics *sway, double s, double a)
 }
 
 /* (v_r, v_r') driven by the heading signal, whose r = psi' and r' = psi'' at t are given. */
-static void sway_response(const SwayDynamics *sway, const Signal *heading, double t, double r, double dr,
-                          double out[2])
+static int sway_response(const SwayDynamics *sway, const Signal *heading, double t, double r, double dr,
+                         double out[2], Message *message)
 {
-    double v = 0.0, oldest, count;
+    double v = 0.0;
+    long long oldest, count;
     if (heading->mode == MODE_SINE) {
         double angle = heading->omega * t + heading->phase;
         v = sway->sine_real * cos(angle) - sway->sine_imaginary * sin(angle);
     } else if (heading->mode == MODE_STEPS_LIMITED) {
-        count = switches(heading, t, settled_time(sway, heading), &oldest);
-        for (double k = oldest; k < count; k++)
+        if (switches(heading, t, settled_time(sway, heading), &count, &oldest, message))
+            return 1;
+        for (long long k = oldest; k < count; k++)
             v += direction(heading, switch_sign(k)) * limited_switch(sway, &heading->transition,
                                                                      switch_age(heading, t, k));
     } else if (heading->mode == MODE_STEPS) {
         double sum = 0.0;
-        count = switches(heading, t, settled_time(sway, heading), &oldest);
-        for (double k = oldest; k < count; k++)
+        if (switches(heading, t, settled_time(sway, heading), &count, &oldest, message))
+            return 1;
+        for (long long k = oldest; k < count; k++)
             sum += switch_sign(k) * smoothed_switch(sway, switch_age(heading, t, k), 1.0 / heading->tau);
         v = heading->amplitude * sum;
     }
     out[0] = v;
     out[1] = sway->p * v + sway->q1 * r + sway->q2 * dr;
+    return 0;
 }
 
 /* -- the model -------------------------------------------------------------------------------------- */
@@ -524,8 +545,8 @@ static int reference_at(const Reference *model, double t, double *outputs, Messa
     double heading[4], depth[4], sway[2];
     if (derivatives(&model->heading, t, heading, message))
         return 1;
-    sway_response(&model->sway, &model->heading, t, heading[1], heading[2], sway);
-    if (derivatives(&model->depth, t, depth, message))
+    if (sway_response(&model->sway, &model->heading, t, heading[1], heading[2], sway, message)
+        || derivatives(&model->depth, t, depth, message))
         return 1;
     double c = (double)model->depth_sign * model->u0;
     const double values[12] = {sway[0], heading[1], heading[0], sway[1], heading[2], heading[1],
@@ -546,3 +567,24 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
     double end = t + h;
     return reference_at(state, end, outputs, message);
 }
+
+/* Each signal's mode and data are what its parameters build (the model holds nothing else), and its outputs
+ * at the state's time those the state holds. */
+int model_check_state(const void *state_bytes, const void *built_bytes, const Values *values, double time,
+                      Message *message)
+{
+    const Reference *state = state_bytes, *built = built_bytes;
+    static const fmi2ValueReference OUTPUTS[12] = {VR_v_r, VR_r_r, VR_psi_r, VR_dv_r, VR_dr_r, VR_dpsi_r,
+                                                   VR_q_r, VR_theta_r, VR_z_r, VR_dq_r, VR_dtheta_r, VR_dz_r};
+    double outputs[12];
+    Message why;
+    if (SAME(heading) || SAME(depth) || SAME(sway) || SAME(u0) || SAME(depth_sign))
+        return 1;
+    if (reference_at(state, time, outputs, &why))
+        return fail(message, "its time is one the reference cannot give: %s", why.text);
+    for (int i = 0; i < 12; i++)
+        if (check_output(outputs[i], values, OUTPUTS[i], "the reference at the state's time", message))
+            return 1;
+    return 0;
+}
+

@@ -26,3 +26,9 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
 {
     return sliding_mode_step(state, t, h, inputs, outputs, message);
 }
+
+int model_check_state(const void *state, const void *built, const Values *values, double time, Message *message)
+{
+    (void)time;
+    return sliding_mode_check_state(state, built, values, message);
+}

@@ -206,3 +206,49 @@ int sliding_mode_step(void *state, double t, double h, const double *inputs, dou
     sample(smc, inputs, outputs);
     return 0;
 }
+
+/* u as the limit gives it from the demand. */
+static double limited_demand(const SlidingMode *smc, double demand)
+{
+    if (!smc->limited)
+        return demand;
+    return demand > smc->u_limit ? smc->u_limit : demand < -smc->u_limit ? -smc->u_limit : demand;
+}
+
+static int check_sample(const SlidingMode *state, const Values *values, Message *message)
+{
+    const double sample[6] = {state->sigma, state->u_eq, state->u_n, state->e_hat, state->u, state->demand};
+    if (check_finite_fields(sample, 6, "(sigma, u_eq, u_n, e_hat, u, demand)", message))
+        return 1;
+    double e_hat = -state->u_n, demand = state->u_eq + state->u_n, u = limited_demand(state, state->demand);
+    if (memcmp(&e_hat, &state->e_hat, sizeof e_hat) != 0)
+        return fail(message, "its model data e_hat is not -u_n (eq. 17)");
+    if (memcmp(&demand, &state->demand, sizeof demand) != 0)
+        return fail(message, "its model data demand is not u_eq + u_n (eq. 14)");
+    if (memcmp(&u, &state->u, sizeof u) != 0)
+        return fail(message, "its model data u is not the demand as the limit gives it");
+    return check_output(state->u, values, VR_u, "u", message) || check_output(state->u_eq, values, VR_u_eq, "u_eq", message)
+           || check_output(state->u_n, values, VR_u_n, "u_n", message)
+           || check_output(state->sigma, values, VR_sigma, "sigma", message)
+           || check_output(state->e_hat, values, VR_e_hat, "e_hat", message);
+}
+
+int sliding_mode_check_state(const SlidingMode *state, const SlidingMode *built, const Values *values,
+                             Message *message)
+{
+    const Observer *o = &state->observer;
+    if (SAME(s) || SAME(sb) || SAME(inv_sb) || SAME(sa) || SAME(k) || SAME(limited) || SAME(u_limit)
+        || SAME(anti_windup) || SAME(observer.kind) || SAME(observer.factor) || SAME(observer.k1)
+        || SAME(observer.gain) || SAME(observer.k2) || SAME(observer.k3) || SAME(observer.k4)
+        || SAME(observer.implicit) || check_sample(state, values, message))
+        return 1;
+    if (o->kind != OBSERVER_UDE && SAME(observer.integral))
+        return 1;
+    if (o->kind != OBSERVER_STA && (SAME(observer.v) || SAME(observer.selection) || SAME(observer.h)))
+        return 1;
+    return check_finite_field(o->integral, "observer.integral", message)
+           || check_finite_field(o->v, "observer.v", message)
+           || check_within(o->selection, -1.0, 1.0, "observer.selection", message)
+           || check_within(o->h, 0.0, INFINITY, "observer.h", message);
+}
+

@@ -53,6 +53,9 @@ int sta_build(Observer *observer, double k3, double k4, const char *domain, doub
 /* The controller contract: start = sample; step = advance(h), then sample. */
 int sliding_mode_start(void *state, double t0, const double *inputs, double *outputs, Message *message);
 int sliding_mode_step(void *state, double t, double h, const double *inputs, double *outputs, Message *message);
+/* model_check_state of every SMC FMU. */
+int sliding_mode_check_state(const SlidingMode *state, const SlidingMode *built, const Values *values,
+                             Message *message);
 
 #if defined(__GNUC__) && !defined(_WIN32)
 #pragma GCC visibility pop

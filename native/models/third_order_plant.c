@@ -53,3 +53,17 @@ int model_step(void *state, double t, double h, const double *inputs, double *ou
     write_outputs(model, inputs[1], outputs);
     return 0;
 }
+
+int model_check_state(const void *state, const void *built, const Values *values, double time, Message *message)
+{
+    (void)time;
+    const ThirdOrderPlant *model = state;
+    const fmi2ValueReference outputs[3] = {VR_x1, VR_x2, VR_x3};
+    const char *names[3] = {"plant.x[0]", "plant.x[1]", "plant.x[2]"};
+    if (linear_plant3_check(&model->plant, &((const ThirdOrderPlant *)built)->plant, "plant", message))
+        return 1;
+    for (int i = 0; i < 3; i++)
+        if (check_output(model->plant.x[i], values, outputs[i], names[i], message))
+            return 1;
+    return 0;
+}
