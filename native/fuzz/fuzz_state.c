@@ -16,7 +16,7 @@
  * (up to 1e308 s), then takes its state again. A case fails (exit 1, the case written to fuzz-failure.bin)
  * if a refused state changed the instance, if an accepted state does not serialise back to the same bytes,
  * or (exit 3) if it takes longer than the per-case limit (SIGALRM: a hang). Prints "cases N accepted A
- * refused R" at the end. With write-seeds=<prefix> it writes the seeds it takes itself to <prefix>-<k>.state
+ * refused R" at the end. With write-seeds=<prefix> it writes its states after 7 and 40 steps to <prefix>-<k>.state
  * (the committed corpus, native/fuzz/corpus/<FMU>/) instead.
  */
 #define _POSIX_C_SOURCE 200809L
@@ -183,20 +183,25 @@ static void set_random_inputs(fmi2Component c)
         }
 }
 
-static void make_seeds(int count, char **parameters)
+/* The seeds an instance gives: its state at the start, after 1, 7 and 40 steps, and a fresh instance's; for
+ * the corpus (corpus_only) after 7 and 40 steps only. */
+static void make_seeds(int count, char **parameters, int corpus_only)
 {
     fmi2Component c = instance(1, count, parameters);
-    add_seed(serialise(c));
+    if (!corpus_only)
+        add_seed(serialise(c));
     double t = 0.0;
     for (int step = 1; step <= 40; step++) {
         set_random_inputs(c);
         if (fmi2DoStep(c, t, H, fmi2True) != fmi2OK)
             break;
         t += H;
-        if (step == 1 || step == 7 || step == 40)
+        if ((step == 1 && !corpus_only) || step == 7 || step == 40)
             add_seed(serialise(c));
     }
     fmi2FreeInstance(c);
+    if (corpus_only)
+        return;
     fmi2Component fresh = instance(0, 0, NULL);
     add_seed(serialise(fresh));
     fmi2FreeInstance(fresh);
@@ -388,12 +393,12 @@ int main(int argc, char **argv)
     }
     rng_state = strtoull(argv[2], NULL, 10) * 0x9E3779B97F4A7C15ULL + 1;
     if (strncmp(argv[1], "write-seeds=", 12) == 0) {
-        make_seeds(argc - 4, argv + 4);
+        make_seeds(argc - 4, argv + 4, 1);
         return write_seeds(argv[1] + 12);
     }
     double seconds = strtod(argv[1], NULL);
     read_corpus(argv[3]);
-    make_seeds(argc - 4, argv + 4);
+    make_seeds(argc - 4, argv + 4, 0);
     signal(SIGALRM, on_alarm);
     long cases = 0, accepted = 0;
     time_t end = time(NULL) + (time_t)ceil(seconds);
