@@ -388,8 +388,25 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
 { FORWARD(SerializedFMUstateSize, 0, state, size); }
+/* pythonfmu copies the state into the array whatever its size: the shim refuses an array too small for it
+ * (fmi2SerializedFMUstateSize) before pythonfmu writes past its end. */
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
-{ FORWARD(SerializeFMUstate, 0, state, bytes, size); }
+{
+    CHECK_STATE(SerializeFMUstate);
+    if (state == NULL || bytes == NULL)
+        return refuse(shim, "fmi2SerializeFMUstate", state == NULL ? "the FMU state is NULL" : "the byte array is NULL");
+    size_t needed = 0;
+    fmi2Status status = logged(shim, CALL_INNER(SerializedFMUstateSize, state, &needed));
+    if (status != fmi2OK)
+        return settle(shim, status, 0);
+    if (size < needed) {
+        char why[160];
+        snprintf(why, sizeof why, "the array holds %zu bytes, the state needs %zu (fmi2SerializedFMUstateSize)", size,
+                 needed);
+        return refuse(shim, "fmi2SerializeFMUstate", why);
+    }
+    return settle(shim, logged(shim, CALL_INNER(SerializeFMUstate, state, bytes, size)), 0);
+}
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
 {
     CHECK_STATE(DeSerializeFMUstate);

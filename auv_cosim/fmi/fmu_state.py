@@ -8,8 +8,10 @@ the JSON behind a header with its SHA-256 digest, so damaged bytes are refused; 
 a readable state is validated before anything of it is set (state_problem, internal_problem).
 """
 import hashlib
+import itertools
 import json
 import math
+import re
 
 from auv_cosim.fmi.checks import ModelError
 
@@ -19,6 +21,10 @@ INITIALISED_MODES = ("stepComplete", "terminated")  # a state taken in these hol
 MODES = ("instantiated", "initializationMode") + INITIALISED_MODES
 GENERATOR_WORD = 2 ** 32  # the integers of an internal state (counters, indices, generator words) are below it
 GENERATOR_WORDS = 625  # random.Random.getstate(): 624 words of the Mersenne Twister and its position
+MAX_STATE_BYTES = 64 * 2 ** 20  # a serialised state is refused beyond (the largest, a system FMU's, is < 1 MB)
+MAX_NESTING = 32  # a state's JSON nests at most this deep (the project's states: 6 at most)
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')  # a JSON string, escapes and all
+_BRACKET = re.compile(rb"[\[\]{}]")
 
 
 def to_bytes(state, header=STATE_HEADER):
@@ -28,18 +34,30 @@ def to_bytes(state, header=STATE_HEADER):
 
 
 def from_bytes(data, header=STATE_HEADER):
-    """The state of to_bytes, or {"unreadable": why} when the header is missing, the digest does not match or
-    the JSON does not parse (refused when set)."""
+    """The state of to_bytes, or {"unreadable": why} when the bytes are too many, the header is missing, the
+    digest does not match, the JSON nests deeper than MAX_NESTING or does not parse (refused when set, with
+    fmi2Error: never an exception into pythonfmu, which would make it fmi2Fatal)."""
     digest_end = len(header) + 64
+    if len(data) > MAX_STATE_BYTES:
+        return {"unreadable": f"{len(data)} bytes: a state has at most {MAX_STATE_BYTES}"}
     if not data.startswith(header) or data[digest_end:digest_end + 1] != b"\n":
         return {"unreadable": f"no auv-cosim state header ({header.decode('ascii').removesuffix(' sha256:')})"}
     payload = data[digest_end + 1:]
     if hashlib.sha256(payload).hexdigest().encode("ascii") != data[len(header):digest_end]:
         return {"unreadable": "its SHA-256 digest does not match: the bytes were changed or cut"}
+    depth = _nesting(payload)
+    if depth > MAX_NESTING:
+        return {"unreadable": f"its JSON nests {depth} deep: a state nests at most {MAX_NESTING}"}
     try:
         return json.loads(payload.decode("utf-8"))
-    except ValueError as error:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+    except (ValueError, RecursionError) as error:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         return {"unreadable": f"{type(error).__name__}: {error}"}
+
+
+def _nesting(payload):
+    """How deep the arrays and objects of a JSON text nest at most (brackets inside strings not counted)."""
+    brackets = _BRACKET.findall(_JSON_STRING.sub(b"", payload))
+    return max(itertools.accumulate(1 if b in b"[{" else -1 for b in brackets), default=0)
 
 
 def state_problem(state, fmu):

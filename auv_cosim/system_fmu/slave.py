@@ -7,7 +7,7 @@ Variables (value references in this order):
   parameters   every parameter the SSD binds, "<component>.<parameter>", its bound value as
                start; fixed: settable until initialisation, then read-only.
 The DefaultExperiment is the system's start and stop time and its step. A doStep runs
-communicationStepSize / step inner steps, which must be a whole number. Errors are
+communicationStepSize / step inner steps, which must be a whole number, at most MAX_INNER_STEPS. Errors are
 logged with status fmi2Error and the slave returns; the build's status shim
 (auv_cosim/build/fmi2_status_shim.c) hands fmi2Error to the importer.
 """
@@ -28,6 +28,7 @@ from auv_cosim.system_fmu.system import InnerFailure, System
 
 CONFIG = "system.json"  # in the FMU's resources, written by auv_cosim.build.system_fmus
 STATE_HEADER = b"auv-cosim system FMU state 1 sha256:"  # then 64 hex digits of the JSON's digest, a newline, JSON
+MAX_INNER_STEPS = 1_000_000  # per doStep (1000 s at a 1 ms step): a longer communication step is refused
 TYPES = {"Real": (Real, float), "Integer": (Integer, int), "Boolean": (Boolean, bool), "String": (String, str)}
 # pythonfmu 0.7 releases one reference to the slave module's namespace per fmi2Instantiate (see
 # auv_cosim.fmi.slave): each instance adds the reference that fmi2Instantiate takes back
@@ -209,6 +210,9 @@ class SystemSlave(Fmi2Slave):
         if not 0.0 < step_size < math.inf:
             return self._error(f"communication step size {step_size!r} s must be positive and finite")
         count = round(step_size / h)
+        if count > MAX_INNER_STEPS:
+            return self._error(f"communication step size {step_size!r} s needs {step_size / h:.6g} inner steps of {h!r} s: at "
+                               f"most {MAX_INNER_STEPS} per doStep (take shorter communication steps)")
         if count < 1 or abs(step_size - count * h) > 1e-6 * h:
             return self._error(f"communication step size {step_size!r} s is not a whole multiple of the system's "
                                f"step {h!r} s (to 1e-6 of it)")

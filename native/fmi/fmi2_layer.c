@@ -13,7 +13,8 @@
  *   step + 4 ulps, as auv_cosim/fmi/slave.py does;
  * - get, set and serialise the FMU state bit for bit (fmu_state.c); a damaged state is refused and the
  *   instance stays as it was; fmi2SetFMUstate is legal in the Instantiated state too.
- * Errors are always logged, with category logStatusError; other messages only with logging on.
+ * Errors are always logged, with category logStatusError; other messages only with logging on; their control
+ * characters escaped.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -36,12 +37,31 @@ static const char *const INPUTS_MUST_BE_FINITE = "inputs must be finite";
 static const char *const OVERFLOW =
     "not finite: floating-point overflow (state, inputs or parameters too large)";
 
+/* text with its control characters escaped as Python's repr escapes them (\n, \r, \t, else \xNN): a value
+ * of a String (a parameter, a state's bytes) cannot put line breaks or terminal codes into the importer's log. */
+static void escape_controls(const char *text, char *escaped, size_t size)
+{
+    size_t at = 0;
+    for (const unsigned char *c = (const unsigned char *)text; *c != '\0' && at + 5 < size; c++) {
+        if (*c >= 0x20 && *c != 0x7f)
+            escaped[at++] = (char)*c;
+        else if (*c == '\n' || *c == '\r' || *c == '\t') {
+            escaped[at++] = '\\';
+            escaped[at++] = *c == '\n' ? 'n' : *c == '\r' ? 'r' : 't';
+        } else
+            at += (size_t)snprintf(escaped + at, size - at, "\\x%02x", *c);
+    }
+    escaped[at] = '\0';
+}
+
 static void log_message(Instance *instance, fmi2Status status, const char *category, const char *text)
 {
+    char escaped[8 * MESSAGE_SIZE];
     if (instance->callbacks.logger == NULL)
         return;
+    escape_controls(text, escaped, sizeof escaped);
     instance->callbacks.logger(instance->callbacks.componentEnvironment, instance->instance_name, status, category,
-                               "%s", text);
+                               "%s", escaped);
 }
 
 void log_error(Instance *instance, const char *format, ...)
