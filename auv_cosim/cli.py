@@ -77,7 +77,7 @@ def _run(args):
     """
     from auv_cosim.master import resolve_system, simulate_to_csv
     from auv_cosim.master.recorders import check_output
-    from auv_cosim.plotting import plot, read_layout
+    from auv_cosim.plotting import check_plot_path, plot, read_layout
     from auv_cosim.stop_signals import StopRequests
 
     with StopRequests() as stops:
@@ -87,6 +87,7 @@ def _run(args):
         out = args.out or Path("results") / f"{name}.csv"
         if args.plot:
             check_output(args.plot, [path, out], "plot")
+            check_plot_path(args.plot)
         layout = read_layout(path) if args.plot else None  # the archive's plot description, or the default
         stops.check("while reading the system file")
         began = time.perf_counter()

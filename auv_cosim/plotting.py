@@ -367,6 +367,17 @@ def _plain(text):
     return text.replace("$", r"\$")
 
 
+def check_plot_path(path):
+    """Refuse (SspError, before a run) a plot path whose suffix names no format matplotlib writes."""
+    from matplotlib.figure import Figure
+
+    formats = Figure().canvas.get_supported_filetypes()
+    suffix = Path(path).suffix.lower().removeprefix(".")
+    if suffix not in formats:
+        raise SspError(f"plot {path}: {f'.{suffix} is not a format matplotlib writes' if suffix else 'the name has no suffix'}; "
+                       f"end the name in one of {', '.join('.' + name for name in sorted(formats))}")
+
+
 def plot(table, path, title, layout=None):
     """Write the PNG of a run at path (see build_figure); layout: read_layout of its archive (default: the
     default layout without units)."""

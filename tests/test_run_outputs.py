@@ -124,6 +124,25 @@ def test_the_plot_is_checked_like_the_results(fmu_dir, tmp_path, capsys, never_r
     assert system.read_bytes() == original and not out.exists() and list(folder.iterdir()) == []
 
 
+@pytest.mark.parametrize("name, words", [("p.xyz", ".xyz is not a format matplotlib writes; end the name in one of "),
+                                         ("p", "the name has no suffix; end the name in one of ")])
+def test_a_plot_in_no_format_matplotlib_writes_is_refused_before_the_run(fmu_dir, tmp_path, capsys, never_run, name,
+                                                                         words):
+    plot, out = tmp_path / name, tmp_path / "run.csv"
+    code, _, err = run_cli(capsys, SYSTEM, "--fmus", fmu_dir, "--out", out, "--plot", plot, *SHORT)
+    assert code == 2 and one_line(err).startswith(f"auv-cosim run: plot {plot}: {words}"), err
+    assert ".png" in err and not out.exists() and not plot.exists()
+
+
+def test_a_step_longer_than_the_run_is_refused_not_run_with_zero_steps(fmu_dir, tmp_path, capsys):
+    out = tmp_path / "run.csv"
+    code, _, err = run_cli(capsys, SYSTEM, "--fmus", fmu_dir, "--out", out, "--step", "1e12", *SHORT)
+    assert code == 2 and one_line(err) == ("auv-cosim run: communication step 1000000000000.0 s is longer than the run "
+                                           "from 0.0 s to the stop time 0.01 s: it would take no step; choose a step "
+                                           "that divides the run"), err
+    assert not out.exists()
+
+
 def written_header(fmu_dir, tmp_path):
     """The header line of a real run's CSV of the system, and its number of columns."""
     out = tmp_path / "reference.csv"

@@ -42,6 +42,9 @@ def grid(structure, stop_time, step):
         raise SspError(f"stop time {stop!r} s and communication step {h!r} s give {ratio:.3g} steps, more than the "
                        f"{MAX_STEPS:.0e} the master runs (check the units of both)")
     steps = round(ratio)
+    if steps == 0 and stop > start:
+        raise SspError(f"communication step {h!r} s is longer than the run from {start!r} s to the stop time "
+                       f"{stop!r} s: it would take no step; choose a step that divides the run")
     if abs(ratio - steps) > 1e-9 * max(1.0, ratio):
         raise SspError(f"communication step {h!r} s does not divide the time from {start!r} s to the stop time "
                        f"{stop!r} s ({ratio:.6g} steps): choose a step or a stop time that makes it a whole number")
