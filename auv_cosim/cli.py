@@ -44,6 +44,28 @@ def _count(text):
     return value
 
 
+SCHEDULER_PROBE = 5.0  # s for a --scheduler address to accept a TCP connection
+
+
+def _scheduler(address):
+    """A --scheduler address at which something accepts TCP connections within SCHEDULER_PROBE (a tcp://
+    address; others are left to Dask), probed before the sweep's imports and checks."""
+    import socket
+    import urllib.parse
+
+    parsed = urllib.parse.urlsplit(address if "://" in address else f"tcp://{address}")
+    if parsed.scheme != "tcp":
+        return address
+    try:
+        host, port = parsed.hostname, parsed.port or 8786
+        socket.create_connection((host, port), timeout=SCHEDULER_PROBE).close()
+    except (OSError, ValueError) as error:
+        why = getattr(error, "strerror", None) or str(error) or type(error).__name__
+        raise argparse.ArgumentTypeError(f"{address}: no scheduler answers at {host}:{port} within "
+                                         f"{SCHEDULER_PROBE:g} s ({why})") from None
+    return address
+
+
 def _build(args):
     from auv_cosim.build.fmus import build_all
     from auv_cosim.build.native import build_native
@@ -137,9 +159,11 @@ def _sweep_parser(commands):
                        "traces/ (default: sweep); the same command again resumes the sweep in it")
     sweep.add_argument("--keep-traces", default="0", metavar="K", help="keep the full CSV of at most K runs")
     sweep.add_argument("--workers", help="local worker processes, one thread each (default: number of cores)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster instead "
+    sweep.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler, help="run on an existing Dask cluster instead "
                        "(e.g. tcp://host:8786; workers started with 'dask worker ADDRESS --nthreads 1')")
     sweep.add_argument("--chunk", help="runs per task (default: 4 tasks per worker, at most 50 runs each)")
+    sweep.add_argument("--yes", action="store_true", help="run a plan of more than 100000 runs (MAX_RUNS of "
+                       "auv_cosim.study.sweep.campaign), which is refused otherwise")
     sweep.add_argument("--fmus", type=Path, default=Path("fmus"), help="where built systems live (default: fmus)")
     sweep.add_argument("--native", action="store_true", help="the native (C) FMUs' variant of each system, "
                         "from <fmus>/native (same numbers, no Python inside the FMUs)")

@@ -254,5 +254,5 @@ def test_bad_specifications_exit_2_with_one_line_before_any_worker(arguments, me
 def test_an_out_folder_of_another_sweep_is_refused(two_workers, fmu_dir, monkeypatch):
     monkeypatch.setattr(campaign, "Engine", None)
     _, out = two_workers
-    with pytest.raises(SweepError, match="holds another sweep .*differs in seed"):
+    with pytest.raises(SweepError, match=r"holds another sweep \(seed: 7 there, 8 here\)"):
         sweep(SYSTEM, **options(fmu_dir, out, seed=8))

@@ -9,17 +9,23 @@ completes; at the end the table is sorted and the figures drawn.
 Every system gets the same samples (the same values and seeds by run index): the systems are
 compared on common random numbers.
 """
+import csv
 import functools
+import hashlib
+import io
 import json
 import math
+import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from auv_cosim.master import resolve_system
+from auv_cosim.master.errors import OutputError
 from auv_cosim.master.plan import grid
-from auv_cosim.master.recorders import CsvRecorder
+from auv_cosim.master.recorders import CsvRecorder, check_output
 from auv_cosim.master.session import Session
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.study.sweep import reduction
@@ -33,6 +39,10 @@ from auv_cosim.study.sweep.worker import Job
 TABLE = "results.csv"
 SETTINGS = "sweep.json"  # what the sweep in an --out folder is: a resumed sweep must be the same one
 TRACES = "traces"
+MAX_RUNS = 100_000  # runs of all systems together: a bigger plan runs only with --yes
+# s per communication step, at most, of a system of native FMUs and of pythonfmu FMUs (README: 0.2-1.6 us and
+# 15-245 us a macro step in the master), for the plan's time estimate
+STEP_COST = {"native": 2e-6, "pythonfmu": 2.5e-4}
 
 
 @dataclass
@@ -46,6 +56,9 @@ class System:
     stop_time: float  # [s]
     outputs: tuple  # the recorded outputs its metrics need
     metrics: list  # the metric columns it gives
+    steps: int  # communication steps of a run
+    native: bool  # every FMU of the archive a native one (auv_cosim.build.native)
+    specification: str  # SHA-256 of the archive's SSD, parameter sets and plot description (not its FMUs)
 
 
 @dataclass
@@ -73,8 +86,34 @@ def _inspect(text, fmus_dir, stop_time, depth_varied):
     kind = reduction.family(outputs)
     metrics = reduction.available(outputs, kind, structure.name in SYSTEMS, depth_varied) if kind else []
     system = System(structure.name, path, kind, h, start + steps * h,
-                    reduction.recorded(outputs, kind) if kind else None, metrics)
+                    reduction.recorded(outputs, kind) if kind else None, metrics, steps, *_archive_identity(path))
     return system, components, types
+
+
+def _archive_identity(path):
+    """(native, specification) of an .ssp archive: whether every FMU in it is a native one, and the SHA-256 of
+    everything in it but the FMUs (the SSD, parameter values, plot description): what a resumed sweep must
+    share, whereas a rebuild gives the FMUs new GUIDs."""
+    digest, native = hashlib.sha256(), True
+    with zipfile.ZipFile(path) as archive:
+        for name in sorted(archive.namelist()):
+            if name.endswith(".fmu"):
+                with zipfile.ZipFile(io.BytesIO(archive.read(name))) as fmu:
+                    native &= b'generationTool="auv-cosim native' in fmu.read("modelDescription.xml")
+            else:
+                digest.update(name.encode() + b"\0" + archive.read(name))
+    return native, digest.hexdigest()
+
+
+def plan_summary(systems, runs, workers):
+    """One line: the plan's size and an upper estimate of its time on the workers (STEP_COST a step)."""
+    steps = sum(system.steps for system in systems) * runs
+    seconds = sum(system.steps * STEP_COST["native" if system.native else "pythonfmu"] for system in systems) * runs
+    seconds /= max(1, workers)
+    shown = f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min" if seconds < 7200 else \
+        f"{seconds / 3600:.1f} h"
+    return (f"{runs * len(systems)} runs ({runs} of each of {len(systems)} system{'s' * (len(systems) > 1)}), "
+            f"{steps:.3g} steps: at most about {shown} on {workers} worker{'s' * (workers > 1)}")
 
 
 def _varies(texts, components, types, label):
@@ -95,20 +134,41 @@ def _varies(texts, components, types, label):
     return varies
 
 
-def _check_settings(out, settings):
-    """An --out folder may hold this sweep (resumed) or nothing yet; SweepError for another one."""
+def _check_out(out, settings, names):
+    """An --out folder may hold this sweep (resumed) or nothing yet, and its table must be writable; SweepError
+    for another sweep (naming what differs), rows of another system, or a table the sweep cannot write."""
+    try:
+        check_output(out / TABLE, role="--out: the results table")
+        check_output(out / f".{TABLE}.partial", role="--out: the results table's temporary file")
+    except OutputError as error:
+        raise SweepError(str(error)) from None
     path = out / SETTINGS
     if path.is_file():
         before = json.loads(path.read_text())
         if before != settings:
             changed = sorted(k for k in settings if before.get(k) != settings[k])
-            raise SweepError(f"--out {out} holds another sweep (it differs in {', '.join(changed)}): give another "
-                             "--out, or the same options to resume it")
+            details = "; ".join(f"{k}: {before.get(k)!r} there, {settings[k]!r} here" for k in changed
+                                if k != "specifications")
+            if "specifications" in changed:
+                details += ("; " if details else "") + "the systems' SSD or parameter values differ"
+            raise SweepError(f"--out {out} holds another sweep ({details}): give another --out, or the same "
+                             "options and systems to resume it")
+    elif (out / TABLE).is_file():
+        others = sorted({row["system"] for row in _table_rows(out / TABLE)} - set(names))
+        if others:
+            raise SweepError(f"--out {out}: its {TABLE} holds runs of {', '.join(others)}, not a system of this "
+                             "sweep (and no sweep.json says what it is): give another --out")
+
+
+def _table_rows(path):
+    with open(path, newline="") as file:
+        return list(csv.DictReader(file))
 
 
 def plan(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None, metrics=None, out="sweep",
-         specs=(), fmus_dir="fmus"):
-    """Everything checked, nothing run: (systems, varies, samples, metric columns, specs, settings)."""
+         specs=(), fmus_dir="fmus", yes=False, workers=None):
+    """Everything checked, nothing run: (systems, varies, samples, metric columns, specs, settings). A plan of
+    more than MAX_RUNS runs is refused unless yes."""
     if sampling not in SAMPLINGS:
         raise SweepError(f"--sampling {sampling!r} is not one of {', '.join(SAMPLINGS)}")
     runs, seed = count(runs, "--runs", 1), count(seed, "--seed", 0)
@@ -137,8 +197,14 @@ def plan(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None,
                              "metrics (give --metrics none)")
     spec_list = [parse_spec(text, columns) for text in specs]
     settings = {"systems": names, "vary": list(vary), "sampling": sampling, "runs": runs, "seed": seed,
-                "stop_time": [s.stop_time for s in checked], "metrics": columns}
-    _check_settings(Path(out), settings)
+                "stop_time": [s.stop_time for s in checked], "metrics": columns,
+                "specifications": [s.specification for s in checked]}
+    _check_out(Path(out), settings, names)
+    total = run_count(varies, sampling, runs) * len(checked)
+    if total > MAX_RUNS and not yes:
+        raise SweepError(f"the plan has {total} runs, more than {MAX_RUNS}: "
+                         f"{plan_summary(checked, total // len(checked), workers or os.cpu_count() or 1)}; "
+                         "give --yes to run it")
     return checked, varies, samples(varies, sampling, runs, seed), columns, spec_list, settings
 
 
@@ -160,13 +226,15 @@ def _write_trace(table, path):
 
 
 def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None, metrics=None, out="sweep",
-          keep_traces=0, workers=None, scheduler=None, chunk=None, specs=(), fmus_dir="fmus", progress=True):
+          keep_traces=0, workers=None, scheduler=None, chunk=None, specs=(), fmus_dir="fmus", progress=True,
+          yes=False):
     """Run a sweep (see the module docstring and docs/sweeps.md); returns a SweepResult.
 
     systems: names or .ssp paths; vary: 'component.parameter=DIST' texts; metrics: None (every one the
     systems give) or names; specs: 'metric<=value' texts; workers: local processes (default: the cores);
     scheduler: an existing Dask scheduler's address instead; chunk: runs per task (default: runs spread
-    over 4 tasks per worker, at most 50).
+    over 4 tasks per worker, at most 50); yes: run a plan of more than MAX_RUNS runs. With progress, prints
+    the plan's size and time estimate (plan_summary) first.
     """
     if isinstance(systems, (str, Path)):
         systems = [systems]
@@ -174,7 +242,9 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
     workers = None if workers is None else count(workers, "--workers", 1)
     chunk = None if chunk is None else count(chunk, "--chunk", 1)
     checked, varies, drawn, columns, spec_list, settings = plan(
-        systems, vary, sampling, runs, seed, stop_time, metrics, out, specs, fmus_dir)
+        systems, vary, sampling, runs, seed, stop_time, metrics, out, specs, fmus_dir, yes, workers)
+    if progress:
+        print(f"sweep: {plan_summary(checked, len(drawn), workers or os.cpu_count() or 1)}", flush=True)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = ResultsTable(out / TABLE, [v.name for v in varies], columns, [s.name for s in checked])
@@ -217,7 +287,7 @@ def sweep_cli(args):
     result = sweep(args.system, vary=args.vary, sampling=args.sampling, runs=args.runs, seed=args.seed,
                    stop_time=args.stop_time, metrics=args.metrics, out=args.out, keep_traces=args.keep_traces,
                    workers=args.workers, scheduler=args.scheduler, chunk=args.chunk, specs=args.spec,
-                   fmus_dir=args.fmus)
+                   fmus_dir=args.fmus, yes=args.yes)
     print(f"sweep: {result.runs} runs ({result.failed} failed, {result.skipped} already done) in {result.table}")
     for path in result.figures:
         print(path)

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from auv_cosim.study.sweep.worker import Outcome, SystemPlugin, run_chunk
 
-CONNECT_TIMEOUT = 30.0  # s to reach a scheduler, and for its first worker to appear
+CONNECT_TIMEOUT = 5.0  # s to reach a scheduler (the CLI probes its address first: auv_cosim.cli._scheduler)
+WORKER_TIMEOUT = 30.0  # s for a scheduler's first worker to appear
 
 
 class Engine:
@@ -44,7 +45,7 @@ class Engine:
             self.client = Client(self.cluster)
         else:
             self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
-            self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
         return self
 
     def __exit__(self, *exc):
