@@ -214,7 +214,12 @@ def test_an_infeasible_specification_exits_2_with_one_line(capsys):
 
 
 @pytest.mark.parametrize("argv, fragment", [
-    (["--fin-limit", "-1"], "fin_limit = -1.0 must be in (0, inf) rad"),
+    (["--fin-limit", "-1"], "fin_limit = -1.0 must be in (0, 1.5708] rad"),
+    (["--fin-limit", "1e308"], "fin_limit = 1e+308 must be in (0, 1.5708] rad"),  # was OverflowError, exit 1
+    (["--u0", "1e300"], "u0 = 1e+300 must be in (0, 10] m/s"),
+    (["--fin-rate", "1e308"], "fin_rate = 1e+308 must be in (0, 100] rad/s"),
+    (["--fin-lag", "1e300"], "fin_lag = 1e+300 must be in [0, 100] s"),
+    (["--margin", "1e300"], "margin = 1e+300 must be in [1, 100]"),
     (["--uncertainty", "1.5"], "uncertainty = 1.5 must be in [0, 0.99]"),
     (["--disturbance", "0.1"], "needs both |d|max (disturbance) and |d'|max (disturbance_rate)"),
     (["--current", "storm"], "current = 'storm' is not one of"),

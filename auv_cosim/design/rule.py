@@ -166,6 +166,17 @@ def _plants(plane, u0, uncertainty, a, b, plants):
     return a, b, tuple((float(p),) + as_plane(pa, pb) for p, pa, pb in (plants or ((0.0, a, b),)))
 
 
+# the ranges the design takes its numbers in: beyond them the linearised planes, the fin model and the rule's
+# sums mean nothing (and overflow floating point long before): a fin turns at most a quarter turn, the NPS AUV II
+# (design speed 1.83 m/s) is linearised about speeds well under 10 m/s, a fin servo's lag and rate are those of
+# a motor (the AuvPlant's: 0.1 s and 0.52 rad/s), and a margin is a factor of a few
+MAX_SPEED = 10.0  # m/s
+MAX_FIN_LIMIT = math.pi / 2  # rad
+MAX_FIN_RATE = 100.0  # rad/s
+MAX_FIN_LAG = 100.0  # s
+MAX_MARGIN = 100.0  # 1
+
+
 def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=None,
             fin_limit=nps_auv2.FIN_LIMIT, fin_rate=FIN_RATE_LIMIT, fin_lag=FIN_TIME_CONSTANT, disturbance=None,
             disturbance_rate=None, current=None, current_scale=1.0, uncertainty=0.0, reference_rate=None,
@@ -182,21 +193,21 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
     per s, s^2, s^3; default: the 'steps_limited' defaults of the plane's Reference signal). poles: the
     sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1].
     """
-    u0 = _require("u0", u0, 0.0, math.inf, "m/s", low_open=True)
+    u0 = _require("u0", u0, 0.0, MAX_SPEED, "m/s", low_open=True)
     uncertainty = _require("uncertainty", uncertainty, 0.0, 0.99, "")
     a, b, plant_set = _plants(plane, u0, uncertainty, a, b, plants)
     d, d_rate, source = _disturbance(disturbance, disturbance_rate, current, current_scale)
-    lag = _require("fin_lag", fin_lag, 0.0, math.inf, "s")
+    lag = _require("fin_lag", fin_lag, 0.0, MAX_FIN_LAG, "s")
     if poles is not None:
         poles = tuple(complex(p) for p in check_poles(poles, b.size))
     elif lag == 0.0:
         raise DesignError("fin_lag = 0: the phase-margin rule sets no bandwidth without a lag; give the poles")
     return Specification(
-        plane, a, b, plant_set, _require("fin_limit", fin_limit, 0.0, math.inf, "rad", low_open=True),
-        _require("fin_rate", fin_rate, 0.0, math.inf, "rad/s", low_open=True), lag, d, d_rate, source,
+        plane, a, b, plant_set, _require("fin_limit", fin_limit, 0.0, MAX_FIN_LIMIT, "rad", low_open=True),
+        _require("fin_rate", fin_rate, 0.0, MAX_FIN_RATE, "rad/s", low_open=True), lag, d, d_rate, source,
         uncertainty, _reference(plane, reference_rate, reference_acceleration, reference_jerk), poles,
         _require("phase_margin", phase_margin, 0.0, 90.0, "deg", low_open=True),
-        _require("margin", margin, 1.0, math.inf, ""), u0)
+        _require("margin", margin, 1.0, MAX_MARGIN, ""), u0)
 
 
 # --- the sliding-mode loops and the bandwidth --------------------------------------------------------------
