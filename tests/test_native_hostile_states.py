@@ -170,3 +170,13 @@ def test_the_reference_refuses_a_time_past_2_to_the_62_switches(native):
     driven = Driven(native / "Reference.fmu", "reference")
     assert driven.initialise((), 40.0 * 2.0 ** 63) == FMI_ERROR
     assert "at most 2^62 switches are counted" in driven.errors()[-1]
+
+
+def test_control_characters_of_a_value_are_escaped_in_the_log(native):
+    """A String parameter's terminal codes and line breaks reach the importer's log as Python's repr writes
+    them, not raw."""
+    driven = Driven(native / "OceanCurrent.fmu", "current")
+    assert driven.initialise({"profile_y": "\x1b[2J\nslow\t\x7f"}) == FMI_ERROR
+    message = driven.errors()[-1]
+    assert "'\\x1b[2J\\nslow\\t\\x7f' is not one of" in message, message
+    assert not any(ord(c) < 0x20 or ord(c) == 0x7f for c in message), message

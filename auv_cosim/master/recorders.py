@@ -165,6 +165,23 @@ def check_output(path, inputs=(), role="results file"):
         raise OutputError(f"{role} {path}: the folder {folder} is not writable")
 
 
+def check_out_folder(out, option="--out"):
+    """Refuse (OutputError) an output folder of several files (report, sweep) that holds a symbolic link, at
+    any depth, leading out of it: the command writes its files by name into the folder and its subfolders,
+    and would write through the link onto a file it did not write."""
+    out = Path(out)
+    if not out.is_dir():
+        return
+    root = out.resolve()
+    for folder, folders, files in os.walk(out):  # does not follow links to folders: each is checked below
+        for name in folders + files:
+            path = Path(folder) / name
+            if path.is_symlink() and not path.resolve().is_relative_to(root):
+                raise OutputError(f"{option} {out}: {path} is a symbolic link to {os.readlink(path)}, outside "
+                                  f"the output folder, which would be written through: remove it or give another "
+                                  f"{option}")
+
+
 def _same_file(a, b):
     """True when paths a and b are one file: the same device and inode, or the same path once resolved."""
     try:

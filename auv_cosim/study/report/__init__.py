@@ -14,6 +14,7 @@ import os
 import time
 from pathlib import Path
 
+from auv_cosim.master.recorders import check_out_folder
 from auv_cosim.study.report.figures import write_figures
 from auv_cosim.study.report.fins import fins_section, run_fins, write_fins_csv, write_fins_figure
 from auv_cosim.study.report.judge import (CLAIMS, PRECISE, better, converged, deteriorates, evaluate, imprecise,
@@ -38,6 +39,7 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
         readme_markers(readme)  # fail before the simulations, not after
     mode = QUICK if quick else FULL
     out = Path(out)
+    check_out_folder(out)  # before the simulations
     out.mkdir(parents=True, exist_ok=True)
     results = Results(mode, run_all(plan_runs(mode), fmus_dir, jobs, progress))
     fins = run_fins(mode, fmus_dir, jobs)

@@ -25,7 +25,7 @@ import numpy as np
 from auv_cosim.master import resolve_system
 from auv_cosim.master.errors import OutputError
 from auv_cosim.master.plan import grid
-from auv_cosim.master.recorders import CsvRecorder, check_output
+from auv_cosim.master.recorders import CsvRecorder, check_out_folder, check_output
 from auv_cosim.master.session import Session
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.study.sweep import reduction
@@ -138,6 +138,7 @@ def _check_out(out, settings, names):
     """An --out folder may hold this sweep (resumed) or nothing yet, and its table must be writable; SweepError
     for another sweep (naming what differs), rows of another system, or a table the sweep cannot write."""
     try:
+        check_out_folder(out)
         check_output(out / TABLE, role="--out: the results table")
         check_output(out / f".{TABLE}.partial", role="--out: the results table's temporary file")
     except OutputError as error:
