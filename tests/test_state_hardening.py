@@ -74,3 +74,29 @@ def test_a_system_fmu_refuses_a_step_of_more_inner_steps_than_the_bound(system_f
     assert driven.status("doStep", 0.0, step) == FMI_ERROR
     assert driven.errors()[-1].endswith(f"communication step size {step!r} s needs {step / H:.6g} inner steps of {H!r} s: "
                                         f"at most {MAX_INNER_STEPS} per doStep (take shorter communication steps)")
+
+
+def _with_guid(source, target, guid):
+    """A copy of the FMU at source whose modelDescription.xml names another GUID."""
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w") as copy:
+        for info in original.infolist():
+            data = original.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb'guid="[^"]*"', f'guid="{guid}"'.encode(), data, count=1)
+            copy.writestr(info, data)
+    return target
+
+
+def test_a_pythonfmu_fmu_refuses_a_guid_its_binary_was_not_built_with(fmu_dir, tmp_path):
+    """The GUID of the modelDescription an importer passes to fmi2Instantiate is checked by the FMU against the
+    one it was built with (FMI 2.0, fmi2Instantiate); pythonfmu alone runs any."""
+    path = _with_guid(fmu_dir / "ThirdOrderPlant.fmu", tmp_path / "ThirdOrderPlant.fmu", "{not-its-guid}")
+    with pytest.raises(Exception):
+        Driven(path, "plant")
+    from tests.native_support import MESSAGES
+
+    assert any(instance == "plant" and "fmi2Instantiate: GUID {not-its-guid} is not this FMU's" in text
+               for instance, _, text in MESSAGES), MESSAGES[-3:]

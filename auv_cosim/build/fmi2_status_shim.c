@@ -256,6 +256,44 @@ static fmi2Status logged(const Shim *shim, fmi2Status status)
 const char *fmi2GetTypesPlatform(void) { return loaded() ? inner.GetTypesPlatform() : fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return loaded() ? inner.GetVersion() : fmi2Version; }
 
+/* The folder of a file: URI (file:///a/b, file:/a/b), percent-decoded, into path; 0 if it is none. */
+static int uri_path(const char *uri, char *path, size_t size)
+{
+    if (uri == NULL || strncmp(uri, "file:", 5) != 0) return 0;
+    const char *at = uri + 5;
+    if (strncmp(at, "///", 3) == 0) at += 2;
+    else if (strncmp(at, "//localhost/", 12) == 0) at += 11;
+    size_t length = 0;
+    for (; *at != '\0' && length + 1 < size; at++) {
+        unsigned value;
+        if (*at == '%' && sscanf(at + 1, "%2x", &value) == 1) {
+            path[length++] = (char)value;
+            at += 2;
+        } else
+            path[length++] = *at;
+    }
+    path[length] = '\0';
+    return length > 0;
+}
+
+/* 1 with the reason if the FMU's resources hold the GUID it was built with (auv_cosim/build/fmus.py,
+ * GUID_RESOURCE) and guid is another one; 0 otherwise (also when the resource cannot be read). */
+static int guid_mismatch(const char *guid, const char *resources, char *why, size_t size)
+{
+    char path[4096], own[128] = "";
+    if (!uri_path(resources, path, sizeof path - 32)) return 0;
+    strcat(path, "/auv_cosim_guid");
+    FILE *file = fopen(path, "r");
+    if (file == NULL) return 0;
+    size_t read = fread(own, 1, sizeof own - 1, file);
+    fclose(file);
+    own[read] = '\0';
+    if (guid != NULL && strcmp(guid, own) == 0) return 0;
+    snprintf(why, size, "GUID %.64s is not this FMU's %s (its modelDescription.xml and binary do not belong "
+             "together)", guid ? guid : "(NULL)", own);
+    return 1;
+}
+
 fmi2Component fmi2Instantiate(fmi2String instance_name, fmi2Type type, fmi2String guid, fmi2String resources,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging_on)
 {
@@ -268,6 +306,13 @@ fmi2Component fmi2Instantiate(fmi2String instance_name, fmi2Type type, fmi2Strin
         return NULL;
     }
     if (functions == NULL) return NULL;
+    char why[400];
+    if (guid_mismatch(guid, resources, why, sizeof why)) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instance_name, fmi2Error, "logStatusError",
+                              "%s: fmi2Instantiate: %s", instance_name ? instance_name : "?", why);
+        return NULL;
+    }
     Shim *shim = calloc(1, sizeof *shim);
     if (shim == NULL) return NULL;
     shim->importer = *functions;

@@ -113,13 +113,20 @@ def _complete_model_description(xml_bytes):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+GUID_RESOURCE = "auv_cosim_guid"  # resources/<this>: the GUID the FMU was built with, which the shim checks
+
+
 def complete_fmu(fmu_path, shim):
-    """Rewrite a pythonfmu FMU archive with units and the status shim as its Linux binary."""
+    """Rewrite a pythonfmu FMU archive with units and the status shim as its Linux binary, and its GUID as the
+    resource GUID_RESOURCE, against which the shim checks the GUID fmi2Instantiate is given (pythonfmu checks
+    none; FMI 2.0, fmi2Instantiate: the FMU checks that its modelDescription.xml belongs to its binary)."""
     with zipfile.ZipFile(fmu_path) as archive:
         entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
-        identifier = ET.fromstring(archive.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
+        description = ET.fromstring(archive.read("modelDescription.xml"))
+    identifier = description.find("CoSimulation").get("modelIdentifier")
     linux_binary = f"binaries/linux64/{identifier}.so"
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(f"resources/{GUID_RESOURCE}", description.get("guid"))
         for info, data in entries:
             if info.filename == "modelDescription.xml":
                 data = _complete_model_description(data)
