@@ -27,7 +27,8 @@ from distributed import WorkerPlugin
 
 from auv_cosim.study.sweep.worker import Outcome, SystemPlugin, run_chunk
 
-CONNECT_TIMEOUT = 30.0  # s to reach a scheduler, and for its first worker to appear
+CONNECT_TIMEOUT = 5.0  # s to reach a scheduler (the CLI probes its address first: auv_cosim.cli._scheduler)
+WORKER_TIMEOUT = 30.0  # s for a scheduler's first worker to appear
 # A local cluster nobody asked to watch has no dashboard; its scheduler's HTTP server (which distributed
 # starts even then, on 8787 when the address is None, warning "Port 8787 is already in use" whenever another
 # cluster runs) listens on a free local port instead.
@@ -65,7 +66,7 @@ class Engine:
             self.client.register_plugin(InterruptsToTheClient(), name="auv-cosim-interrupts")
         else:
             self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
-            self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
         return self
 
     def __exit__(self, kind, *exc):
