@@ -70,37 +70,57 @@ def _list(args):
 
 
 def _run(args):
-    """`auv-cosim run`: stream the results to the CSV (and draw the PNG), print a one-line summary.
+    """`auv-cosim run`: stream the results to the CSV or Parquet file (and draw the PNG), print a one-line
+    summary.
 
     Both output paths are checked before the run (auv_cosim.master.recorders.check_output); a stop signal
-    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot.
+    (SIGINT, SIGTERM, SIGHUP) is acted on at the master's check points and here before the plot. The plotting
+    module (and the scenario table it reads) is loaded only for --plot.
     """
     from auv_cosim.master import resolve_system, simulate_to_csv
     from auv_cosim.master.recorders import check_output
-    from auv_cosim.plotting import plot, read_layout
     from auv_cosim.stop_signals import StopRequests
 
     with StopRequests() as stops:
         stops.check("while starting")
         path = resolve_system(args.system, args.fmus)
         name = path.stem
-        out = args.out or Path("results") / f"{name}.csv"
+        out = args.out or Path("results") / f"{name}.{args.format}"
+        layout = None
         if args.plot:
+            from auv_cosim.plotting import read_layout
+
             check_output(args.plot, [path, out], "plot")
-        layout = read_layout(path) if args.plot else None  # the archive's plot description, or the default
+            layout = read_layout(path)  # the archive's plot description, or the default
         stops.check("while reading the system file")
         began = time.perf_counter()
         rows, last_time, table = simulate_to_csv(path, out, stop_time=args.stop_time, step=args.step,
                                                  coupling=args.coupling, fmus_dir=args.fmus, progress=True,
-                                                 keep=layout.columns_for if layout else None)
+                                                 keep=layout.columns_for if layout else None, outputs=args.outputs,
+                                                 output_interval=args.output_interval, file_format=args.format)
         wall = time.perf_counter() - began
         written = [str(out)]
         if args.plot:
+            from auv_cosim.plotting import plot
+
             stops.check(f"before the plot; the {rows} rows up to t = {last_time!r} are in {out}")
             written.append(str(plot(table, args.plot, f"{name} ({args.coupling})", layout)))
-        steps = rows - 1
-        print(f"{name}: {steps} steps ({args.coupling}) to t = {last_time:g} s in {wall:.2f} s wall; "
+        done = f"{rows - 1} steps" if args.output_interval is None else f"{rows} rows every {args.output_interval:g} s"
+        print(f"{name}: {done} ({args.coupling}) to t = {last_time:g} s in {wall:.2f} s wall; "
               f"wrote {', '.join(written)}")
+
+
+def _output_options(command, what):
+    """--output-interval, --outputs and --format of a command writing results files (what: which files)."""
+    command.add_argument("--output-interval", type=_positive, metavar="SECONDS",
+                         help=f"seconds between the rows of {what}, a whole multiple of the step: rows at start + m "
+                              "interval and the last at the stop time, as fmpy writes them (default: every step)")
+    command.add_argument("--outputs", nargs="+", metavar="PATTERN",
+                         help=f"the columns of {what}: component.variable names or fnmatch globs ('plant.*', "
+                              "'*.u'); time is always written (default: every Real output)")
+    command.add_argument("--format", default="csv",  # checked by auv_cosim.master.recorders.recorder_for
+                         help=f"{what}: csv (the shortest text that reads back to each double) or parquet (float64 "
+                              "columns, the system, step and version as metadata); default: csv")
 
 
 def _report(args):
@@ -135,6 +155,7 @@ def _sweep_parser(commands):
     sweep.add_argument("--out", type=Path, default=Path("sweep"), help="output folder: results.csv, figures, "
                        "traces/ (default: sweep); the same command again resumes the sweep in it")
     sweep.add_argument("--keep-traces", default="0", metavar="K", help="keep the full CSV of at most K runs")
+    _output_options(sweep, "the kept traces")
     sweep.add_argument("--workers", help="local worker processes, one thread each (default: number of cores)")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster instead "
                        "(e.g. tcp://host:8786; workers started with 'dask worker ADDRESS --nthreads 1')")
@@ -219,7 +240,8 @@ def parser():
     run.add_argument("system", help="path of an .ssp file, or the name of a system (see 'list')")
     run.add_argument("--stop-time", type=_number, help="stop time [s] (default: the system's DefaultExperiment)")
     run.add_argument("--step", type=_positive, help="communication step [s] (default: the system's step annotation)")
-    run.add_argument("--out", type=Path, help="results CSV (default: results/<system>.csv)")
+    run.add_argument("--out", type=Path, help="results file (default: results/<system>.csv, or .parquet)")
+    _output_options(run, "the results file")
     run.add_argument("--plot", type=Path, help="also write a PNG of the main signals")
     run.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
                      help="coupling scheme (default: gauss-seidel)")

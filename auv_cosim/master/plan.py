@@ -12,13 +12,19 @@ ssc:BooleanMappingTransformation on them (not supported here), never an
 ssc:LinearTransformation. Their values are not recorded (the results stay Real).
 """
 import ctypes
+import difflib
+import fnmatch
 import math
+
+import numpy as np
 
 from auv_cosim.master.stepping import reads_current_row
 from auv_cosim.ssp.reader import SspError
 
 DISCRETE_TYPES = ("Integer", "Boolean")  # connected through fmi2Get/SetInteger and fmi2Get/SetBoolean
 MAX_STEPS = 10**9  # a longer grid is almost surely a unit mistake in the stop time or the step
+GLOB_CHARACTERS = "*?["  # an output pattern holding one of these is an fnmatch glob, else a column name
+CLOSE_MATCHES = 5  # names offered for an output that names none
 
 
 def grid(structure, stop_time, step):
@@ -78,22 +84,88 @@ def split_column(name):
     return name[1:k].replace('""', '"'), name[k + 2:]
 
 
-def outputs_wanted(slaves, outputs):
-    """[(slave index, variable name)] of the recorded outputs, in result-column order; outputs: column names."""
-    index = {s.name: i for i, s in enumerate(slaves)}
-    if outputs is None:
-        return [(i, name) for i, s in enumerate(slaves) for name in s.outputs]
+def output_every(h, interval):
+    """Steps between two result rows for an output interval [s] (None: every step); SspError when the interval
+    is no whole multiple of the communication step h [s]."""
+    if interval is None:
+        return 1
+    if not (isinstance(interval, (int, float)) and math.isfinite(interval) and interval > 0.0):
+        raise SspError(f"output interval {interval!r} must be a positive finite number [s]")
+    ratio = interval / h
+    every = round(ratio)
+    if every < 1 or abs(ratio - every) > 1e-9 * max(1.0, ratio):
+        raise SspError(f"output interval {interval!r} s is not a whole multiple of the communication step {h!r} s "
+                       f"({ratio:.6g} steps): choose a multiple of the step")
+    return every
+
+
+class OutputGrid:
+    """The rows of a results file, as fmpy's output_interval gives them: the steps at whole multiples of the
+    interval from the start, row m at t = start + m * interval, and the last step at the stop time when the
+    interval does not divide the run. Without an interval (or with the step), every step at t_n = start + n h.
+    """
+
+    def __init__(self, time_grid, interval=None):
+        self.start, self.h, self.steps = time_grid
+        self.every = output_every(self.h, interval)  # steps per row
+        self.interval = self.h if self.every == 1 else float(interval)  # [s]
+        self.rows = self.steps // self.every + 1 + (self.steps % self.every != 0)
+
+    def select(self, first, count):
+        """The rows among steps first..first + count - 1: (their positions there, a slice or an index array;
+        the result row of the first one, or None when there is none; their times [s])."""
+        steps = np.arange(first, first + count)
+        if self.every == 1:
+            return slice(None), first, self.start + steps * self.h
+        kept = steps[(steps % self.every == 0) | (steps == self.steps)]
+        if not len(kept):
+            return kept - first, None, kept * 1.0
+        on_grid = kept % self.every == 0
+        times = np.where(on_grid, self.start + (kept // self.every) * self.interval, self.start + kept * self.h)
+        return kept - first, -(-int(kept[0]) // self.every), times
+
+
+def choose_columns(names, patterns, unknown=None):
+    """The names (in their order per pattern, each once) that patterns choose: column names, else fnmatch globs
+    (holding one of GLOB_CHARACTERS); "time" (always recorded) is passed over. SspError for a glob matching nothing or a name
+    that is none of names (unknown(name): the message for it, default "no output ..."), with the close matches."""
     chosen = []
-    for full in outputs:
-        owner, name = split_column(str(full))
-        if owner not in index:
-            raise SspError(f"output {full!r}: unknown component {owner!r} (components: {', '.join(index)})")
-        slave = slaves[index[owner]]
-        if name not in slave.outputs:
-            raise SspError(f"output {full!r}: {owner!r} has no Real output {name!r} "
-                           f"(outputs: {', '.join(slave.outputs)})")
-        chosen.append((index[owner], name))
+    for pattern in map(str, patterns):
+        if pattern == "time":
+            continue
+        if pattern in names:
+            matched = [pattern]
+        elif any(c in pattern for c in GLOB_CHARACTERS):
+            matched = [name for name in names if fnmatch.fnmatchcase(name, pattern)]
+            if not matched:
+                raise SspError(f"output pattern {pattern!r} matches no output{_close_matches(pattern, names)}")
+        else:
+            message = unknown(pattern) if unknown else f"output {pattern!r}: no such output"
+            raise SspError(message + _close_matches(pattern, names))
+        chosen += [name for name in matched if name not in chosen]
     return chosen
+
+
+def _close_matches(text, names):
+    close = difflib.get_close_matches(text, names, n=CLOSE_MATCHES)
+    return f"; close matches: {', '.join(close)}" if close else f"; outputs: {', '.join(names[:CLOSE_MATCHES])}, ..."
+
+
+def outputs_wanted(slaves, outputs):
+    """[(slave index, variable name)] of the recorded outputs, in result-column order; outputs: column names or
+    fnmatch globs over them (choose_columns), or None for every Real output."""
+    index = {s.name: i for i, s in enumerate(slaves)}
+    every = {column_name(s.name, name): (i, name) for i, s in enumerate(slaves) for name in s.outputs}
+    if outputs is None:
+        return list(every.values())
+
+    def unknown(full):
+        owner, name = split_column(full)
+        if owner not in index:
+            return f"output {full!r}: unknown component {owner!r} (components: {', '.join(index)})"
+        return f"output {full!r}: {owner!r} has no Real output {name!r} (outputs: {', '.join(slaves[index[owner]].outputs)})"
+
+    return [every[name] for name in choose_columns(list(every), outputs, unknown)]
 
 
 class Plan:

@@ -1,24 +1,35 @@
 """Recorders: where the rows of a run go. A recorder is any object with these four methods:
 
-    open(names, columns, steps)   before the first row: the recorded "<component>.<variable>" names,
-                                  their columns in the master's buffer, and the number of steps to come
-    write(first, times, values)   a chunk of rows: row index of the first, their times, the buffer rows
-    close()                       after the last row (also after a failure, when rows were written)
-    abort()                       instead of close(), when nothing worth keeping was written
+    open(names, columns, rows, run)  before the first row: the recorded "<component>.<variable>" names,
+                                     their columns in the master's buffer, the number of rows to come
+                                     and the run's RunInfo (system, grid, output interval, coupling)
+    write(first, times, values)      a chunk of rows: row index of the first, their times, the buffer rows
+    close()                          after the last row (also after a failure, when rows were written)
+    abort()                          instead of close(), when nothing worth keeping was written
 
-simulate() keeps the rows in a TableRecorder, simulate_to_csv() streams them with a CsvRecorder; a caller
-may pass its own recorders to auv_cosim.master.run.run_system (e.g. auv_cosim.plotting's).
+simulate() keeps the rows in a TableRecorder; simulate_to_csv() streams them to a file, a CsvRecorder or a
+ParquetRecorder (FORMATS), each written beside its target and renamed into place, in blocks whatever the
+length of the run, so memory stays flat; a caller may pass its own recorders to
+auv_cosim.master.run.run_slaves.
+
+The CSV's values are formatted in C (csv_rows.c, compiled once like the master's loop) in the text Python's
+repr gives, with the same bytes in Python where no C compiler is found.
 """
 import csv
+import ctypes
 import io
 import os
 import shutil
 import tempfile
+from collections import namedtuple
+from fractions import Fraction
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
 from auv_cosim.master.errors import OutputError
+from auv_cosim.master.stepping import compiled_library
 from auv_cosim.ssp.reader import SspError
 
 NAME_MAX = 255  # bytes in one file name where the file system does not say (ext4, XFS, Btrfs, APFS, NTFS)
@@ -26,12 +37,18 @@ VALUE_BYTES = 25  # bytes of one CSV value at most: repr of a double takes at mo
 #                   digits, point, "e-308": "-2.2250738585072014e-308"), then a comma or the newline
 PARTIAL_SUFFIX = ".partial"
 RANDOM_LETTERS = 8  # the random part of a tempfile.mkstemp name
+FORMATS = ("csv", "parquet")  # the formats of a results file (simulate_to_csv's format, run's --format)
+BLOCK_ROWS = 2000  # rows formatted per write of a CSV (one stepping chunk, auv_cosim.master.stepping.CHUNK)
+PARQUET_VALUE_BYTES = 9  # bytes of one Parquet value at most: a float64 (8 bytes) plus page and encoding overhead
+ROW_GROUP_VALUES = 2**21  # values per Parquet row group (16 MiB of float64): memory flat, few row groups
+POWERS_FIRST, POWERS_STEP, POWERS_COUNT = -348, 1, 689  # the cached powers of ten of csv_rows.c: 10^-348..10^340
+RunInfo = namedtuple("RunInfo", "system start step stop interval coupling")  # what a recorder may describe
 
 
 class Recorder:
     """The recorder interface (see the module docstring); subclasses override what they need."""
 
-    def open(self, names, columns, steps):
+    def open(self, names, columns, rows, run):
         pass
 
     def write(self, first, times, values):
@@ -55,16 +72,16 @@ class TableRecorder(Recorder):
         self.table = None
         self.rows = 0
 
-    def open(self, names, columns, steps):
+    def open(self, names, columns, rows, run):
         wanted = set(names) if self.select is None else self.select(names)
         chosen = [k for k, name in enumerate(names) if name in wanted]
-        need = (steps + 1) * (len(chosen) + 1) * 8
+        need = rows * (len(chosen) + 1) * 8
         available = _available_memory()
         if available is not None and need > 0.8 * available:
-            raise SspError(f"{steps + 1} rows of {len(chosen) + 1} columns need {need / 2**30:.1f} GiB, more than the "
+            raise SspError(f"{rows} rows of {len(chosen) + 1} columns need {need / 2**30:.1f} GiB, more than the "
                            f"{available / 2**30:.1f} GiB of memory available: record fewer outputs, or stream the "
                            "results to a CSV file (auv-cosim run)")
-        self.table = np.empty(steps + 1, dtype=[("time", np.float64)] + [(names[k], np.float64) for k in chosen])
+        self.table = np.empty(rows, dtype=[("time", np.float64)] + [(names[k], np.float64) for k in chosen])
         self.targets = [(self.table[names[k]], columns[k]) for k in chosen]
 
     def write(self, first, times, values):
@@ -84,38 +101,30 @@ class TableRecorder(Recorder):
         return self.table[:self.rows]
 
 
-class CsvRecorder(Recorder):
-    """Streams the rows to a temporary file beside path; close() renames it into place.
-
-    The header is time, then the column names (auv_cosim.master.plan.column_name); every value is written
-    as the shortest text that reads back to the same double. open() refuses a file that would need more
-    than the free disk (csv_bytes).
-    """
+class FileRecorder(Recorder):
+    """A results file streamed to a temporary file beside path; close() renames it into place, abort() removes
+    it. open() refuses a file that would need more than the free disk (a subclass's bound)."""
 
     def __init__(self, path):
         self.path = Path(path)
         self.file = None
         self.rows = 0
 
-    def open(self, names, columns, steps):
-        self.columns = columns
-        header = _header_line(names)
+    def _create(self, need, bound):
+        """The temporary file, open for binary writing, after checking need bytes (bound: how) against the disk."""
         folder = _existing_folder(self.path.parent)
-        need, free = csv_bytes(steps + 1, len(names) + 1, header), shutil.disk_usage(folder).free
+        free = shutil.disk_usage(folder).free
         if need > free:
-            raise OutputError(f"results file {self.path}: {steps + 1} rows of {len(names) + 1} columns need up to "
-                              f"{_size(need)} ({VALUE_BYTES} bytes a value at most), more than the {_size(free)} "
-                              f"free in {folder}: shorten the run or free the disk")
+            raise OutputError(f"results file {self.path}: {self.expected_rows} rows of {self.expected_columns} columns "
+                              f"need up to {_size(need)} ({bound}), more than the {_size(free)} free in {folder}: "
+                              "shorten the run or free the disk")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         prefix = _temporary_prefix(self.path.name, _name_max(self.path.parent))
         handle, temporary = tempfile.mkstemp(dir=self.path.parent, prefix=prefix, suffix=PARTIAL_SUFFIX)
         self.temporary = Path(temporary)
-        self.file = os.fdopen(handle, "w", newline="")
-        self.file.write(header)
+        self.file = os.fdopen(handle, "wb")
 
-    def write(self, first, times, values):
-        block = np.column_stack((times, values[:, self.columns])).tolist()
-        self.file.write("".join([",".join(map(repr, row)) + "\n" for row in block]))
+    def _written(self, first, times):
         self.rows = first + len(times)
         self.last_time = float(times[-1])
 
@@ -132,6 +141,158 @@ class CsvRecorder(Recorder):
         if self.file is not None:
             self.file.close()
             self.temporary.unlink(missing_ok=True)
+
+
+class CsvRecorder(FileRecorder):
+    """A CSV: the header is time, then the column names (auv_cosim.master.plan.column_name); every value is
+    the shortest text that reads back to the same double, as Python's repr writes it (format_rows), a block
+    of BLOCK_ROWS rows per write."""
+
+    def open(self, names, columns, rows, run):
+        self.columns = np.asarray(columns, dtype=np.int64)
+        header = _header_line(names)
+        self.expected_rows, self.expected_columns = rows, len(names) + 1
+        self._create(csv_bytes(rows, len(names) + 1, header), f"{VALUE_BYTES} bytes a value at most")
+        self.file.write(header.encode("utf-8"))
+        self.text = ctypes.create_string_buffer(BLOCK_ROWS * (len(names) + 1) * VALUE_BYTES)
+
+    def write(self, first, times, values):
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        for k in range(0, len(times), BLOCK_ROWS):
+            block = values[k:k + BLOCK_ROWS]
+            size = format_rows(times[k:k + BLOCK_ROWS], block, self.columns, self.text)
+            self.file.write(memoryview(self.text)[:size])
+        self._written(first, times)
+
+
+class ParquetRecorder(FileRecorder):
+    """A Parquet file (pyarrow): typed float64 columns with the CSV's names, key-value metadata naming the
+    system, the step, the output interval, the coupling and the project's version (parquet_metadata), rows
+    gathered into row groups of ROW_GROUP_VALUES values so memory stays flat however long the run."""
+
+    def open(self, names, columns, rows, run):
+        import pyarrow
+        import pyarrow.parquet
+
+        self.columns = list(columns)
+        self.expected_rows, self.expected_columns = rows, len(names) + 1
+        self._create(rows * (len(names) + 1) * PARQUET_VALUE_BYTES + 2**16,
+                     f"{PARQUET_VALUE_BYTES} bytes a value at most")
+        schema = pyarrow.schema([pyarrow.field(name, pyarrow.float64()) for name in ["time", *names]],
+                                metadata=parquet_metadata(run))
+        self.writer = pyarrow.parquet.ParquetWriter(self.file, schema)
+        self.group = np.empty((len(names) + 1, max(1, min(rows, ROW_GROUP_VALUES // (len(names) + 1)))))
+        self.filled = 0
+
+    def write(self, first, times, values):
+        done = 0
+        while done < len(times):
+            take = min(len(times) - done, self.group.shape[1] - self.filled)
+            self.group[0, self.filled:self.filled + take] = times[done:done + take]
+            self.group[1:, self.filled:self.filled + take] = values[done:done + take, self.columns].T
+            self.filled += take
+            done += take
+            if self.filled == self.group.shape[1]:
+                self._flush()
+        self._written(first, times)
+
+    def _flush(self):
+        """The gathered rows as one row group."""
+        import pyarrow
+
+        if self.filled:
+            arrays = [pyarrow.array(column[:self.filled]) for column in self.group]
+            self.writer.write_batch(pyarrow.RecordBatch.from_arrays(arrays, schema=self.writer.schema))
+            self.filled = 0
+
+    def close(self):
+        self._flush()
+        self.writer.close()
+        super().close()
+
+    def abort(self):
+        if self.file is not None:
+            self.writer.close()
+        super().abort()
+
+
+def parquet_metadata(run):
+    """The key-value metadata of a Parquet results file: the system, the grid, the output interval [s], the
+    coupling and the version of auv-cosim that wrote it, each as text (floats as repr)."""
+    return {"auv_cosim.system": run.system, "auv_cosim.start_time": repr(run.start), "auv_cosim.step": repr(run.step),
+            "auv_cosim.stop_time": repr(run.stop), "auv_cosim.output_interval": repr(run.interval),
+            "auv_cosim.coupling": run.coupling, "auv_cosim.version": metadata.version("auv-cosim")}
+
+
+def recorder_for(path, file_format):
+    """The recorder that writes a results file at path in file_format (FORMATS); SspError for another format."""
+    if file_format not in FORMATS:
+        raise SspError(f"format {file_format!r} is not one of {', '.join(FORMATS)}")
+    return (CsvRecorder if file_format == "csv" else ParquetRecorder)(path)
+
+
+def cached_powers():
+    """The cached powers of ten csv_rows.c's Grisu3 scales by: for k = POWERS_FIRST, + POWERS_STEP, ..., the
+    64-bit significand f (2^63 <= f < 2^64) nearest to 10^k / 2^e and its binary exponent e, in exact
+    integer arithmetic (no tie can occur: 10^k / 2^e is never an odd multiple of 1/2 here)."""
+    significands, exponents = [], []
+    for k in range(POWERS_FIRST, POWERS_FIRST + POWERS_STEP * POWERS_COUNT, POWERS_STEP):
+        numerator, denominator = (10**k, 1) if k >= 0 else (1, 10**-k)
+        e = numerator.bit_length() - denominator.bit_length() - 64  # 10^k / 2^e within a factor 2 of 2^64
+        while True:
+            scaled_numerator = numerator << max(-e, 0)
+            scaled_denominator = denominator << max(e, 0)
+            f = (2 * scaled_numerator + scaled_denominator) // (2 * scaled_denominator)  # rounded to nearest
+            if f >= 2**64:
+                e += 1
+            elif f < 2**63:
+                e -= 1
+            else:
+                break
+        significands.append(f)
+        exponents.append(e)
+    return significands, exponents
+
+
+def _load_csv_rows(path):
+    """format_rows of a compiled csv_rows.c at path, its cached powers set."""
+    library = ctypes.CDLL(str(path))
+    significands, exponents = cached_powers()
+    library.set_cached_powers.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int]
+    if library.set_cached_powers((ctypes.c_uint64 * POWERS_COUNT)(*significands),
+                                 (ctypes.c_int * POWERS_COUNT)(*exponents), POWERS_COUNT, POWERS_FIRST, POWERS_STEP):
+        raise OSError(f"{path}: the cached powers were refused")
+    function = library.format_rows
+    function.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long,
+                         ctypes.c_void_p]
+    function.restype = ctypes.c_long
+    return function
+
+
+def _csv_rows():
+    """format_rows of auv_cosim/master/csv_rows.c, compiled once per content hash; None without a C compiler."""
+    global _CSV_ROWS
+    if _CSV_ROWS is False:
+        _CSV_ROWS = compiled_library("csv_rows.c", _load_csv_rows)
+    return _CSV_ROWS
+
+
+_CSV_ROWS = False  # not looked for yet
+
+
+def format_rows(times, values, columns, text):
+    """CSV lines of times[r], then values[r, columns] (values: C-contiguous float64, columns: int64) into the
+    ctypes buffer text (VALUE_BYTES a value); the bytes written. In C (csv_rows.c), else the same bytes from
+    Python's repr."""
+    function = _csv_rows()
+    if function is not None:
+        times = np.ascontiguousarray(times, dtype=np.float64)
+        return function(times.ctypes.data, values.ctypes.data, values.shape[1] if values.ndim == 2 else 0,
+                        len(times), columns.ctypes.data, len(columns), text)
+    block = np.column_stack((times, values[:, columns])).tolist()
+    data = "".join([",".join(map(repr, row)) + "\n" for row in block]).encode("ascii")
+    ctypes.memmove(text, data, len(data))
+    return len(data)
 
 
 def csv_bytes(rows, columns, header):

@@ -68,8 +68,8 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
-from auv_cosim.master.plan import Plan, column_name, grid, outputs_wanted
-from auv_cosim.master.recorders import CsvRecorder, TableRecorder, check_output
+from auv_cosim.master.plan import OutputGrid, Plan, column_name, grid, outputs_wanted
+from auv_cosim.master.recorders import RunInfo, TableRecorder, check_output, recorder_for
 from auv_cosim.master.slaves import Log, Slave
 from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
 from auv_cosim.stop_signals import StopRequests
@@ -92,19 +92,23 @@ def resolve_system(system, fmus_dir="fmus"):
 
 
 def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_dir="fmus", outputs=None,
-             progress=False):
+             progress=False, output_interval=None):
     """Co-simulate an SSP system; returns a structured array with "time" then "<component>.<variable>".
 
     system: path of an .ssp archive or a system name (resolved to <fmus_dir>/<name>.ssp).
     stop_time, step: override the DefaultExperiment stop time and the OSP step annotation.
-    outputs: list of column names (auv_cosim.master.plan.column_name) to record (default: every Real output).
+    outputs: column names (auv_cosim.master.plan.column_name) or fnmatch globs over them to record (default:
+    every Real output; "time" is always there); an unknown name or a glob matching nothing is an SspError.
+    output_interval: seconds between rows, a whole multiple of the step (auv_cosim.master.plan.OutputGrid:
+    rows at start + m * interval and the last one at the stop time; default: every step).
     A CosimError (an FMU failed) or Interrupted (a stop signal) raised after the start carries the
     rows up to there as .partial.
     """
     recorder = TableRecorder()
     try:
         with StopRequests():
-            _simulate(resolve_system(system, fmus_dir), [recorder], stop_time, step, coupling, outputs, progress)
+            _simulate(resolve_system(system, fmus_dir), [recorder], stop_time, step, coupling, outputs, progress,
+                      output_interval)
     except (CosimError, Interrupted) as error:
         if recorder.table is not None and recorder.rows:
             error.partial = recorder.result()
@@ -113,8 +117,10 @@ def simulate(system, stop_time=None, step=None, coupling="gauss-seidel", fmus_di
 
 
 def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-seidel", fmus_dir="fmus",
-                    outputs=None, progress=False, keep=None):
-    """Co-simulate an SSP system streaming the results to the CSV file at path.
+                    outputs=None, progress=False, keep=None, output_interval=None, file_format="csv"):
+    """Co-simulate an SSP system streaming the results to the file at path: a CSV, or with file_format
+    "parquet" a Parquet file (auv_cosim.master.recorders.ParquetRecorder); outputs and output_interval as
+    for simulate.
 
     The file appears only complete, or, when an FMU fails or a stop signal arrives mid-run,
     with the rows up to there (the error then says so). A path that is a folder, the system
@@ -123,14 +129,14 @@ def simulate_to_csv(system, path, stop_time=None, step=None, coupling="gauss-sei
     memory too (for a plot); returns (rows written, time of the last row, table of the kept
     columns or None).
     """
-    recorders = [CsvRecorder(path)]
+    recorders = [recorder_for(path, file_format)]
     if keep is not None:
         recorders.append(TableRecorder(keep))
     try:
         with StopRequests() as stops:
             source = resolve_system(system, fmus_dir)
             check_output(path, [source])
-            _simulate(source, recorders, stop_time, step, coupling, outputs, progress)
+            _simulate(source, recorders, stop_time, step, coupling, outputs, progress, output_interval)
             stops.check("after the last row")
     except CosimError as error:
         if recorders[0].rows:
@@ -158,13 +164,14 @@ def _extract(structure, workdir):
     return unzipped
 
 
-def _simulate(path, recorders, stop_time, step, coupling, outputs, progress):
+def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, output_interval=None):
     """Run the system file at path, handing the rows to each recorder (open, write per chunk, close or abort)."""
     if coupling not in COUPLINGS:
         raise SspError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
     with StopRequests() as stops:
         structure = read_ssp(path)
         time_grid = grid(structure, stop_time, step)
+        rows = OutputGrid(time_grid, output_interval)  # a bad interval is refused before any FMU is extracted
         stops.check("while reading the system file")
         workdir = Path(tempfile.mkdtemp(prefix="auvcosim_master_"))
         slaves = []
@@ -181,7 +188,7 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress):
             stops.check("while extracting the FMUs")
             slaves = load_slaves(structure, unzipped, log)
             stops.check("while loading the FMUs")
-            run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin)
+            run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, rows.interval)
         finally:
             for slave in slaves:
                 slave.release()
@@ -208,39 +215,45 @@ def set_up(slave, parameters, start, stop):
         slave.set_parameter(parameter)
 
 
-def run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin):
+def run_slaves(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, output_interval=None):
     """One run of loaded slaves over time_grid = (start, h, steps): begin(start, stop) brings every slave
-    into initialization mode with its parameters; then the rows go to the recorders. Stop signals are
-    recorded throughout (auv_cosim.stop_signals) and acted on between chunks and stages."""
+    into initialization mode with its parameters; then the rows (every step, or those of output_interval:
+    auv_cosim.master.plan.OutputGrid) go to the recorders. Stop signals are recorded throughout
+    (auv_cosim.stop_signals) and acted on between chunks and stages."""
     with StopRequests() as stops:
-        _run_recorded(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, stops)
+        _run_recorded(structure, slaves, OutputGrid(time_grid, output_interval), recorders, coupling, outputs,
+                      progress, begin, stops)
 
 
-def _run_recorded(structure, slaves, time_grid, recorders, coupling, outputs, progress, begin, stops):
-    """run_slaves' work: the recorders opened, fed per chunk, then closed, or closed with the complete rows
-    (an FMU failed, a stop signal), or aborted when there are none."""
-    start, h, steps = time_grid
+def _run_recorded(structure, slaves, rows, recorders, coupling, outputs, progress, begin, stops):
+    """run_slaves' work on the OutputGrid rows: the recorders opened, fed per chunk, then closed, or closed
+    with the complete rows (an FMU failed, a stop signal), or aborted when there are none."""
+    start, h, steps = rows.start, rows.h, rows.steps
     opened = []
     written = 0
 
     def emit(first, values):
         nonlocal written
-        times = start + np.arange(first, first + len(values)) * h
+        positions, row, times = rows.select(first, len(values))
+        if row is None:
+            return
+        chosen = values[positions]
         for recorder in recorders:
             try:
-                recorder.write(first, times, values)
+                recorder.write(row, times, chosen)
             except BaseException:
                 recorder.broken = True  # its file may hold part of a chunk: never renamed into place
                 raise
-        written = first + len(values)
+        written = row + len(chosen)
 
     try:
         wanted = outputs_wanted(slaves, outputs)
         plan = Plan(structure, slaves, wanted, coupling)
         names = [column_name(slaves[i].name, name) for i, name in wanted]
         columns = [plan.columns[entry] for entry in wanted]
+        info = RunInfo(structure.name, start, h, start + steps * h, rows.interval, coupling)
         for recorder in recorders:
-            recorder.open(names, columns, steps)
+            recorder.open(names, columns, rows.rows, info)
             opened.append(recorder)
         buffer = np.empty((CHUNK + 1, max(plan.width, 1)))
         stop = start + steps * h

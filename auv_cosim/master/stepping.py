@@ -47,9 +47,10 @@ def load_loop(path):
     return run_steps
 
 
-def compile_loop(target, compiler):
-    """Compile master_loop.c into the shared library target (written atomically); False when the compiler fails."""
-    source = Path(__file__).with_name("master_loop.c")
+def compile_loop(target, compiler, source_name="master_loop.c"):
+    """Compile auv_cosim/master/<source_name> (default master_loop.c) into the shared library target (written
+    atomically); False when the compiler fails."""
+    source = Path(__file__).with_name(source_name)
     partial = target.with_name(f".{target.stem}.{os.getpid()}{target.suffix}")
     done = subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(partial),
                            str(source)], capture_output=True)
@@ -60,18 +61,15 @@ def compile_loop(target, compiler):
     return True
 
 
-def _loop_library():
-    """run_steps of auv_cosim/master/master_loop.c, compiled once per content hash; None without a C compiler."""
-    global _LOOP
-    if _LOOP is not False:
-        return _LOOP
-    _LOOP = None
-    source = Path(__file__).with_name("master_loop.c")
+def compiled_library(source_name, load):
+    """load(path) of auv_cosim/master/<source_name> compiled once per content hash (in the user's cache folder,
+    else the temporary folder); None without a C compiler."""
+    source = Path(__file__).with_name(source_name)
     digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
     compiler = shutil.which("gcc") or shutil.which("cc")
     for cache in (Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "auv-cosim",
                   Path(tempfile.gettempdir()) / f"auv-cosim-{os.getuid()}"):
-        target = cache / f"master_loop-{digest}.so"
+        target = cache / f"{source.stem}-{digest}.so"
         try:
             if cache.is_dir() and cache.stat().st_uid != os.getuid():
                 continue  # never load a library another user could have placed
@@ -79,13 +77,20 @@ def _loop_library():
                 if compiler is None:
                     return None
                 cache.mkdir(parents=True, exist_ok=True)
-                if not compile_loop(target, compiler):
+                if not compile_loop(target, compiler, source_name):
                     return None
-            _LOOP = load_loop(target)
+            return load(target)
         except OSError:
             continue
-        return _LOOP
     return None
+
+
+def _loop_library():
+    """run_steps of auv_cosim/master/master_loop.c, compiled once per content hash; None without a C compiler."""
+    global _LOOP
+    if _LOOP is False:
+        _LOOP = compiled_library("master_loop.c", load_loop)
+    return _LOOP
 
 
 _LOOP = False  # not looked for yet
