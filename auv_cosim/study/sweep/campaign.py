@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.master import resolve_system
-from auv_cosim.master.plan import grid
-from auv_cosim.master.recorders import CsvRecorder
+from auv_cosim.master.plan import OutputGrid, choose_columns, column_name, grid, output_every
+from auv_cosim.master.recorders import RunInfo, recorder_for
 from auv_cosim.master.session import Session
+from auv_cosim.ssp.reader import SspError
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.study.sweep import reduction
 from auv_cosim.study.sweep.engine import Engine
@@ -46,6 +47,17 @@ class System:
     stop_time: float  # [s]
     outputs: tuple  # the recorded outputs its metrics need
     metrics: list  # the metric columns it gives
+    columns: tuple = ()  # every Real output's column name, in the order of a full trace
+
+
+@dataclass(frozen=True)
+class Traces:
+    """How the kept traces are written: seconds between rows (None: every step), the columns (names or
+    globs, None: all) and the file format (auv_cosim.master.recorders.FORMATS), as `auv-cosim run` takes them."""
+
+    interval: float = None
+    outputs: tuple = None
+    file_format: str = "csv"
 
 
 @dataclass
@@ -66,6 +78,7 @@ def _inspect(text, fmus_dir, stop_time, depth_varied):
     with Session(path) as session:
         structure = session.structure
         outputs = {f"{slave.name}.{name}" for slave in session.slaves for name in slave.outputs}
+        every = tuple(column_name(slave.name, name) for slave in session.slaves for name in slave.outputs)
         types = {(slave.name, name): variable.type for slave in session.slaves
                  for name, variable in slave.variables.items() if variable.causality == "parameter"}
         components = {slave.name: sorted(n for (c, n) in types if c == slave.name) for slave in session.slaves}
@@ -73,7 +86,7 @@ def _inspect(text, fmus_dir, stop_time, depth_varied):
     kind = reduction.family(outputs)
     metrics = reduction.available(outputs, kind, structure.name in SYSTEMS, depth_varied) if kind else []
     system = System(structure.name, path, kind, h, start + steps * h,
-                    reduction.recorded(outputs, kind) if kind else None, metrics)
+                    reduction.recorded(outputs, kind) if kind else None, metrics, every)
     return system, components, types
 
 
@@ -150,23 +163,43 @@ def _job(system, sample, varies, columns, keep):
                None if keep else system.outputs, reduce, keep)
 
 
-def _write_trace(table, path):
-    """A kept run's full table as the CSV `auv-cosim run` writes."""
-    names = [n for n in table.dtype.names if n != "time"]
-    recorder = CsvRecorder(path)
-    recorder.open(names, list(range(len(names))), len(table) - 1)
-    recorder.write(0, table["time"], np.column_stack([table[n] for n in names]) if names else np.empty((len(table), 0)))
+def _check_traces(traces, systems):
+    """SweepError unless every system takes the trace options: an interval that is a whole multiple of its
+    step, output patterns that name its outputs, a known format."""
+    for system in systems:
+        try:
+            output_every(system.step, traces.interval)
+            if traces.outputs is not None:
+                choose_columns(list(system.columns), traces.outputs)
+            recorder_for(Path("trace"), traces.file_format)
+        except SspError as error:
+            raise SweepError(f"the traces of {system.name}: {error}") from None
+
+
+def _write_trace(table, path, system, traces):
+    """A kept run's full table as the results file `auv-cosim run` writes with the same options."""
+    every = [n for n in table.dtype.names if n != "time"]
+    names = every if traces.outputs is None else choose_columns(every, traces.outputs)
+    rows = OutputGrid((float(table["time"][0]), system.step, len(table) - 1), traces.interval)
+    positions, _, times = rows.select(0, len(table))
+    values = np.column_stack([table[n][positions] for n in names]) if names else np.empty((len(times), 0))
+    recorder = recorder_for(path, traces.file_format)
+    recorder.open(names, list(range(len(names))), rows.rows,
+                  RunInfo(system.name, rows.start, rows.h, rows.start + rows.steps * rows.h, rows.interval,
+                          "gauss-seidel"))
+    recorder.write(0, times, values)
     recorder.close()
 
 
 def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None, metrics=None, out="sweep",
-          keep_traces=0, workers=None, scheduler=None, chunk=None, specs=(), fmus_dir="fmus", progress=True):
+          keep_traces=0, workers=None, scheduler=None, chunk=None, specs=(), fmus_dir="fmus", progress=True,
+          traces=Traces()):
     """Run a sweep (see the module docstring and docs/sweeps.md); returns a SweepResult.
 
     systems: names or .ssp paths; vary: 'component.parameter=DIST' texts; metrics: None (every one the
     systems give) or names; specs: 'metric<=value' texts; workers: local processes (default: the cores);
     scheduler: an existing Dask scheduler's address instead; chunk: runs per task (default: runs spread
-    over 4 tasks per worker, at most 50).
+    over 4 tasks per worker, at most 50); traces: how the kept traces are written (Traces).
     """
     if isinstance(systems, (str, Path)):
         systems = [systems]
@@ -175,6 +208,7 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
     chunk = None if chunk is None else count(chunk, "--chunk", 1)
     checked, varies, drawn, columns, spec_list, settings = plan(
         systems, vary, sampling, runs, seed, stop_time, metrics, out, specs, fmus_dir)
+    _check_traces(traces, checked)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = ResultsTable(out / TABLE, [v.name for v in varies], columns, [s.name for s in checked])
@@ -189,8 +223,9 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
             work = [(plugins[s.name], _job(s, sample, varies, columns, (s.name, sample.index) in kept))
                     for s, sample in todo]
             by_key = {(s.name, sample.index): sample for s, sample in todo}
+            by_name = {s.name: s for s in checked}
             for outcome in engine.run(work, size, progress):
-                _record(table, outcome, by_key[outcome.key], varies, columns, out)
+                _record(table, outcome, by_key[outcome.key], varies, columns, out, by_name[outcome.key[0]], traces)
     path = table.finish()
     records = table.records()
     figures = write_figures(records, [s.name for s in checked], columns, [v.name for v in varies], spec_list, out)
@@ -199,16 +234,17 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
                        spec_shares(records, [s.name for s in checked], spec_list) if spec_list else {})
 
 
-def _record(table, outcome, sample, varies, columns, out):
-    """One outcome as a row of the table (and its trace file when kept)."""
-    system, index = outcome.key
-    row = {"system": system, "run": index, "seed": sample.seed, "status": outcome.status,
+def _record(table, outcome, sample, varies, columns, out, system, traces):
+    """One outcome as a row of the table (and its trace file when kept, written as traces says)."""
+    index = outcome.key[1]
+    row = {"system": system.name, "run": index, "seed": sample.seed, "status": outcome.status,
            "error": outcome.error.splitlines()[0] if outcome.error else "", "wall_s": outcome.wall}
     row.update({v.name: value for v, value in zip(varies, sample.values)})
     if outcome.result:
         row.update(outcome.result)
     if outcome.table is not None:
-        _write_trace(outcome.table, out / TRACES / f"{system}-run{index:06d}.csv")
+        _write_trace(outcome.table, out / TRACES / f"{system.name}-run{index:06d}.{traces.file_format}", system,
+                     traces)
     table.add(row)
 
 
@@ -217,7 +253,7 @@ def sweep_cli(args):
     result = sweep(args.system, vary=args.vary, sampling=args.sampling, runs=args.runs, seed=args.seed,
                    stop_time=args.stop_time, metrics=args.metrics, out=args.out, keep_traces=args.keep_traces,
                    workers=args.workers, scheduler=args.scheduler, chunk=args.chunk, specs=args.spec,
-                   fmus_dir=args.fmus)
+                   fmus_dir=args.fmus, traces=Traces(args.output_interval, args.outputs, args.format))
     print(f"sweep: {result.runs} runs ({result.failed} failed, {result.skipped} already done) in {result.table}")
     for path in result.figures:
         print(path)
