@@ -11,9 +11,10 @@
  * FastDtoa): 64-bit integer arithmetic on the value and its rounding boundaries scaled by a cached power
  * of ten, which either gives the shortest, closest digits or says it cannot be sure (about 0.5% of
  * doubles). Those then take the exact route: of precisions 1..17, the first whose printf "%.*e" (correctly
- * rounded) reads back with strtod to the same double bit for bit (for a power of two, whose lower
- * boundary is closer, the digits one unit above too: they may round-trip while the closer ones below
- * do not).
+ * rounded) reads back with strtod to the same double bit for bit. That is repr's answer except where the
+ * digits one unit above round-trip while the closer ones below do not, which only a power of two can give
+ * (its lower boundary is closer): 46 of them alone, all answered by Grisu3, and the ten powers of two
+ * Grisu3 leaves to this route get repr's digits from it (tests/test_output_files.py tries every one).
  *
  * The cached powers of ten (10^k for k = first, first + step, ...: the 64-bit significand rounded to
  * nearest and its binary exponent) are computed exactly in Python and handed over once by
@@ -55,7 +56,8 @@ int set_cached_powers(const uint64_t *f, const int *e, int count, int first, int
     return 0;
 }
 
-/* a * b rounded to the nearest 64-bit significand. */
+/* a * b rounded to the nearest 64-bit significand (ties up), in gcc's and clang's 128-bit integers (10%
+ * faster than in 32-bit halves, measured). */
 static diy_fp multiply(diy_fp a, diy_fp b)
 {
     unsigned __int128 product = (unsigned __int128)a.f * b.f;
@@ -171,20 +173,6 @@ static int read_scientific(const char *text, char *digits, int *exponent)
     return n;
 }
 
-/* digits one unit higher in the last place (a carry out of the first digit raises the exponent). */
-static void add_unit(char *digits, int n, int *exponent)
-{
-    int k = n - 1;
-    while (k >= 0 && digits[k] == '9')
-        digits[k--] = '0';
-    if (k >= 0) {
-        digits[k]++;
-        return;
-    }
-    digits[0] = '1';  /* 99..9 + 1 = 100..0: one digit more, shown as n digits */
-    (*exponent)++;
-}
-
 /* printf's correctly rounded digits of value at precision (1..17); 1 when they read back to value with strtod. */
 static int round_trips(double value, int precision, char *digits, int *n, int *exponent)
 {
@@ -194,40 +182,31 @@ static int round_trips(double value, int precision, char *digits, int *n, int *e
     return strtod(text, NULL) == value;
 }
 
-/* The exact route for a finite positive double (see the file's comment); the number of digits. Its rounding
- * interval is symmetric unless it is a power of two, and then the correctly rounded digits at one precision
- * are at least as close as those at the one before: the shortest precision that round-trips is found by
- * bisection. A power of two is searched upwards, also trying the digits one unit above. */
+/* The exact route for a finite positive double (see the file's comment); the number of digits. Unless the
+ * double is a power of two its rounding interval is symmetric, so the correctly rounded digits at one
+ * precision are at least as close as those at the one before and the shortest precision that round-trips
+ * is found by bisection; a power of two is searched upwards. */
 static int shortest_by_strtod(double value, char *digits, int *exponent)
 {
     uint64_t bits;
     memcpy(&bits, &value, sizeof bits);
     int n;
-    if ((bits & (((uint64_t)1 << 52) - 1)) != 0 || ((bits >> 52) & 0x7ff) <= 1) {
-        int low = 1, high = MAX_DIGITS;  /* the shortest lies in [low, high] */
-        while (low < high) {
-            int middle = (low + high) / 2;
-            if (round_trips(value, middle, digits, &n, exponent))
-                high = middle;
-            else
-                low = middle + 1;
-        }
-        round_trips(value, low, digits, &n, exponent);
+    if ((bits & (((uint64_t)1 << 52) - 1)) == 0 && ((bits >> 52) & 0x7ff) > 1) {
+        for (int precision = 1; precision < MAX_DIGITS; precision++)
+            if (round_trips(value, precision, digits, &n, exponent))
+                return n;
+        round_trips(value, MAX_DIGITS, digits, &n, exponent);  /* 17 digits always round-trip */
         return n;
     }
-    for (int precision = 1; precision < MAX_DIGITS; precision++) {
-        if (round_trips(value, precision, digits, &n, exponent))
-            return n;
-        char text[40];
-        snprintf(text, sizeof text, "%c.%.*se%d", digits[0], n - 1, digits + 1, *exponent);
-        if (strtod(text, NULL) < value) {
-            add_unit(digits, n, exponent);
-            snprintf(text, sizeof text, "%c.%.*se%d", digits[0], n - 1, digits + 1, *exponent);
-            if (strtod(text, NULL) == value)
-                return n;
-        }
+    int low = 1, high = MAX_DIGITS;  /* the shortest lies in [low, high] */
+    while (low < high) {
+        int middle = (low + high) / 2;
+        if (round_trips(value, middle, digits, &n, exponent))
+            high = middle;
+        else
+            low = middle + 1;
     }
-    round_trips(value, MAX_DIGITS, digits, &n, exponent);  /* 17 digits always round-trip */
+    round_trips(value, low, digits, &n, exponent);
     return n;
 }
 
