@@ -282,11 +282,10 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
     else:
         advance = python_stepper(slaves, plan, buffer.ctypes.data, width, rows, t0, h, plan.discrete)
     bar = None
-    if progress and steps:
+    if progress and steps and sys.stderr.isatty():  # no bar (and no tqdm to import) when stderr is no terminal
         from tqdm import tqdm
 
-        bar = tqdm(total=steps, unit="step", file=sys.stderr, disable=not sys.stderr.isatty(), delay=1.0,
-                   leave=False)
+        bar = tqdm(total=steps, unit="step", file=sys.stderr, delay=1.0, leave=False)
     try:
         for n_first in range(1, steps + 1, CHUNK):
             n_last = min(steps, n_first + CHUNK - 1)
