@@ -39,7 +39,8 @@ PARTIAL_SUFFIX = ".partial"
 RANDOM_LETTERS = 8  # the random part of a tempfile.mkstemp name
 FORMATS = ("csv", "parquet")  # the formats of a results file (simulate_to_csv's format, run's --format)
 BLOCK_ROWS = 2000  # rows formatted per write of a CSV (one stepping chunk, auv_cosim.master.stepping.CHUNK)
-PARQUET_VALUE_BYTES = 9  # bytes of one Parquet value at most: a float64 (8 bytes) plus page and encoding overhead
+PARQUET_VALUE_BYTES = 9  # bytes of one Parquet value at most: a plain float64 (8 bytes), page headers and what
+#                           snappy adds to incompressible data (measured: 6.1 bytes on an AUV run, 8.0 uncompressed)
 ROW_GROUP_VALUES = 2**21  # values per Parquet row group (16 MiB of float64): memory flat, few row groups
 POWERS_FIRST, POWERS_STEP, POWERS_COUNT = -348, 1, 689  # the cached powers of ten of csv_rows.c: 10^-348..10^340
 RunInfo = namedtuple("RunInfo", "system start step stop interval coupling")  # what a recorder may describe
@@ -168,7 +169,10 @@ class CsvRecorder(FileRecorder):
 class ParquetRecorder(FileRecorder):
     """A Parquet file (pyarrow): typed float64 columns with the CSV's names, key-value metadata naming the
     system, the step, the output interval, the coupling and the project's version (parquet_metadata), rows
-    gathered into row groups of ROW_GROUP_VALUES values so memory stays flat however long the run."""
+    gathered into row groups of ROW_GROUP_VALUES values so memory stays flat however long the run. Plain
+    encoding, snappy-compressed (pandas' default codec): dictionary encoding cost five times the CPU of the
+    whole write on an AUV run for a file 20% larger (1e5 steps, 40 columns: 0.36 s and 29.8 MB against 0.08 s
+    and 24.4 MB)."""
 
     def open(self, names, columns, rows, run):
         import pyarrow
@@ -176,11 +180,15 @@ class ParquetRecorder(FileRecorder):
 
         self.columns = list(columns)
         self.expected_rows, self.expected_columns = rows, len(names) + 1
-        self._create(rows * (len(names) + 1) * PARQUET_VALUE_BYTES + 2**16,
-                     f"{PARQUET_VALUE_BYTES} bytes a value at most")
         schema = pyarrow.schema([pyarrow.field(name, pyarrow.float64()) for name in ["time", *names]],
                                 metadata=parquet_metadata(run))
-        self.writer = pyarrow.parquet.ParquetWriter(self.file, schema)
+        self._create(rows * (len(names) + 1) * PARQUET_VALUE_BYTES + 2**16,
+                     f"{PARQUET_VALUE_BYTES} bytes a value at most")
+        try:
+            self.writer = pyarrow.parquet.ParquetWriter(self.file, schema, use_dictionary=False)
+        except BaseException:
+            super().abort()
+            raise
         self.group = np.empty((len(names) + 1, max(1, min(rows, ROW_GROUP_VALUES // (len(names) + 1)))))
         self.filled = 0
 
