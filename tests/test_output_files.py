@@ -177,3 +177,23 @@ def test_the_cached_powers_are_the_nearest_64_bit_significands():
         exact = Fraction(10) ** (recorders.POWERS_FIRST + i * recorders.POWERS_STEP) / Fraction(2) ** e
         assert 2**63 <= f < 2**64 and abs(exact - f) < Fraction(1, 2)
 
+
+
+def test_sweep_traces_take_the_same_options_as_run(fmu_dir, tmp_path):
+    """A kept trace with an interval, a glob and Parquet holds what simulate gives with the same options."""
+    import pyarrow.parquet
+
+    from auv_cosim.study.sweep.campaign import Traces, sweep
+    from auv_cosim.study.sweep.spec import SweepError
+
+    archive = native_folder(fmu_dir) / f"{SYSTEM}.ssp"
+    traces = Traces(0.1, ("plant.ps*", "steering.u"), "parquet")
+    with pytest.raises(SweepError, match="output interval 0.0015 s is not a whole multiple"):
+        sweep(archive, stop_time=STOP, metrics=["none"], out=tmp_path / "never", keep_traces=1, workers=1,
+              progress=False, traces=Traces(0.0015))
+    sweep(archive, stop_time=STOP, metrics=["none"], out=tmp_path / "sweep", keep_traces=1, workers=1,
+          progress=False, traces=traces)
+    trace = pyarrow.parquet.read_table(tmp_path / "sweep" / "traces" / f"{SYSTEM}-run000000.parquet")
+    expected = simulate(archive, stop_time=STOP, outputs=traces.outputs, output_interval=0.1)
+    assert trace.column_names == list(expected.dtype.names) == ["time", "plant.psi", "steering.u"]
+    assert all(np.array_equal(trace[name].to_numpy(), expected[name]) for name in expected.dtype.names)
