@@ -26,9 +26,10 @@ import numpy as np
 
 from auv_cosim.master import resolve_system
 from auv_cosim.master.errors import OutputError
-from auv_cosim.master.plan import grid
-from auv_cosim.master.recorders import CsvRecorder, check_out_folder, check_output
+from auv_cosim.master.plan import OutputGrid, choose_columns, column_name, grid, output_every
+from auv_cosim.master.recorders import RunInfo, check_out_folder, check_output, recorder_for
 from auv_cosim.master.session import Session
+from auv_cosim.ssp_format.reader import SspError
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.stop_signals import Interrupted
 from auv_cosim.study.sweep import reduction
@@ -62,6 +63,17 @@ class System:
     steps: int  # communication steps of a run
     native: bool  # every FMU of the archive a native one (auv_cosim.builder.native)
     specification: str  # SHA-256 of the archive's SSD, parameter sets and plot description (not its FMUs)
+    columns: tuple = ()  # every Real output's column name, in the order of a full trace
+
+
+@dataclass(frozen=True)
+class Traces:
+    """How the kept traces are written: seconds between rows (None: every step), the columns (names or
+    globs, None: all) and the file format (auv_cosim.master.recorders.FORMATS), as `auv-cosim run` takes them."""
+
+    interval: float = None
+    outputs: tuple = None
+    file_format: str = "csv"
 
 
 @dataclass
@@ -82,6 +94,7 @@ def _inspect(text, fmus_dir, stop_time, depth_varied):
     with Session(path) as session:
         structure = session.structure
         outputs = {f"{slave.name}.{name}" for slave in session.slaves for name in slave.outputs}
+        every = tuple(column_name(slave.name, name) for slave in session.slaves for name in slave.outputs)
         types = {(slave.name, name): variable.type for slave in session.slaves
                  for name, variable in slave.variables.items() if variable.causality == "parameter"}
         components = {slave.name: sorted(n for (c, n) in types if c == slave.name) for slave in session.slaves}
@@ -89,7 +102,8 @@ def _inspect(text, fmus_dir, stop_time, depth_varied):
     kind = reduction.family(outputs)
     metrics = reduction.available(outputs, kind, structure.name in SYSTEMS, depth_varied) if kind else []
     system = System(structure.name, path, kind, h, start + steps * h,
-                    reduction.recorded(outputs, kind) if kind else None, metrics, steps, *_archive_identity(path))
+                    reduction.recorded(outputs, kind) if kind else None, metrics, steps, *_archive_identity(path),
+                    every)
     return system, components, types
 
 
@@ -220,25 +234,44 @@ def _job(system, sample, varies, columns, keep):
                None if keep else system.outputs, reduce, keep)
 
 
-def _write_trace(table, path):
-    """A kept run's full table as the CSV `auv-cosim run` writes."""
-    names = [n for n in table.dtype.names if n != "time"]
-    recorder = CsvRecorder(path)
-    recorder.open(names, list(range(len(names))), len(table) - 1)
-    recorder.write(0, table["time"], np.column_stack([table[n] for n in names]) if names else np.empty((len(table), 0)))
+def _check_traces(traces, systems):
+    """SweepError unless every system takes the trace options: an interval that is a whole multiple of its
+    step, output patterns that name its outputs, a known format."""
+    for system in systems:
+        try:
+            output_every(system.step, traces.interval)
+            if traces.outputs is not None:
+                choose_columns(list(system.columns), traces.outputs)
+            recorder_for(Path("trace"), traces.file_format)
+        except SspError as error:
+            raise SweepError(f"the traces of {system.name}: {error}") from None
+
+
+def _write_trace(table, path, system, traces):
+    """A kept run's full table as the results file `auv-cosim run` writes with the same options."""
+    every = [n for n in table.dtype.names if n != "time"]
+    names = every if traces.outputs is None else choose_columns(every, traces.outputs)
+    rows = OutputGrid((float(table["time"][0]), system.step, len(table) - 1), traces.interval)
+    positions, _, times = rows.select(0, len(table))
+    values = np.column_stack([table[n][positions] for n in names]) if names else np.empty((len(times), 0))
+    recorder = recorder_for(path, traces.file_format)
+    recorder.open(names, list(range(len(names))), rows.rows,
+                  RunInfo(system.name, rows.start, rows.h, rows.start + rows.steps * rows.h, rows.interval,
+                          "gauss-seidel"))
+    recorder.write(0, times, values)
     recorder.close()
 
 
 def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None, metrics=None, out="sweep",
           keep_traces=0, workers=None, scheduler=None, chunk=None, specs=(), fmus_dir="fmus", progress=True,
-          yes=False):
+          yes=False, traces=Traces()):
     """Run a sweep (see the module docstring and docs/sweeps.md); returns a SweepResult.
 
     systems: names or .ssp paths; vary: 'component.parameter=DIST' texts; metrics: None (every one the
     systems give) or names; specs: 'metric<=value' texts; workers: local processes (default: the cores);
     scheduler: an existing Dask scheduler's address instead; chunk: runs per task (default: runs spread
-    over 4 tasks per worker, at most 50); yes: run a plan of more than MAX_RUNS runs. With progress, prints
-    the plan's size and time estimate (plan_summary) first.
+    over 4 tasks per worker, at most 50); yes: run a plan of more than MAX_RUNS runs; traces: how the kept traces
+    are written (Traces). With progress, prints the plan's size and time estimate (plan_summary) first.
     """
     if isinstance(systems, (str, Path)):
         systems = [systems]
@@ -249,6 +282,7 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
         systems, vary, sampling, runs, seed, stop_time, metrics, out, specs, fmus_dir, yes, workers)
     if progress:
         print(f"sweep: {plan_summary(checked, len(drawn), workers or os.cpu_count() or 1)}", flush=True)
+    _check_traces(traces, checked)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = ResultsTable(out / TABLE, {v.name: v.type for v in varies}, columns, [s.name for s in checked])
@@ -264,8 +298,10 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
                 work = [(plugins[s.name], _job(s, sample, varies, columns, (s.name, sample.index) in kept))
                         for s, sample in todo]
                 by_key = {(s.name, sample.index): sample for s, sample in todo}
+                by_name = {s.name: s for s in checked}
                 for outcome in engine.run(work, size, progress):
-                    _record(table, outcome, by_key[outcome.key], varies, columns, out)
+                    _record(table, outcome, by_key[outcome.key], varies, columns, out, by_name[outcome.key[0]],
+                            traces)
         except KeyboardInterrupt as error:
             raise Interrupted(f"interrupted: the {len(table.rows)} runs done are kept in {table.finish()}; the "
                               "same command resumes the sweep", getattr(error, "signum", signal.SIGINT)) from None
@@ -277,16 +313,17 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
                        spec_shares(records, [s.name for s in checked], spec_list) if spec_list else {})
 
 
-def _record(table, outcome, sample, varies, columns, out):
-    """One outcome as a row of the table (and its trace file when kept)."""
-    system, index = outcome.key
-    row = {"system": system, "run": index, "seed": sample.seed, "status": outcome.status,
+def _record(table, outcome, sample, varies, columns, out, system, traces):
+    """One outcome as a row of the table (and its trace file when kept, written as traces says)."""
+    index = outcome.key[1]
+    row = {"system": system.name, "run": index, "seed": sample.seed, "status": outcome.status,
            "error": outcome.error.splitlines()[0] if outcome.error else "", "wall_s": outcome.wall}
     row.update({v.name: value for v, value in zip(varies, sample.values)})
     if outcome.result:
         row.update(outcome.result)
     if outcome.table is not None:
-        _write_trace(outcome.table, out / TRACES / f"{system}-run{index:06d}.csv")
+        _write_trace(outcome.table, out / TRACES / f"{system.name}-run{index:06d}.{traces.file_format}", system,
+                     traces)
     table.add(row)
 
 
@@ -296,7 +333,7 @@ def sweep_cli(args):
     result = sweep(args.system, vary=args.vary, sampling=args.sampling, runs=args.runs, seed=args.seed,
                    stop_time=args.stop_time, metrics=args.metrics, out=args.out, keep_traces=args.keep_traces,
                    workers=args.workers, scheduler=args.scheduler, chunk=args.chunk, specs=args.spec,
-                   fmus_dir=args.fmus, yes=args.yes)
+                   fmus_dir=args.fmus, yes=args.yes, traces=Traces(args.output_interval, args.outputs, args.format))
     print(f"sweep: {result.runs} runs ({result.failed} failed, {result.skipped} already done) in {result.table}")
     for path in result.figures:
         print(path)
