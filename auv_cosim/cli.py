@@ -2,7 +2,7 @@
 
 Exit codes: 0 done; 1 a run or build failed (an FMU reported an error, ...);
 2 bad input: a command-line error (with the usage), a malformed system file, or a design
-specification that is malformed or does not fit the fins (auv_cosim.design.errors.DesignError), a
+specification that is malformed, or does not fit the fins under --strict (auv_cosim.design.errors.DesignError), a
 sweep specification that does not fit the system (auv_cosim.study.sweep.SweepError), an output
 path `run` must not write (a folder, its input, too long a name, more than the free disk);
 130 interrupted (SIGINT); `run` also stops cleanly on SIGTERM (143) and SIGHUP (129), 128 + the signal.
@@ -152,8 +152,9 @@ DESIGN_OPTIONS = ("plane", "u0", "fin_limit", "fin_rate", "fin_lag", "disturbanc
 
 
 def _design(args):
-    """`auv-cosim design`: print the design of a plane and its verdict, write the .ssv; DesignError if it does
-    not fit (one line, exit 2)."""
+    """`auv-cosim design`: print the design of a plane and its verdict, write the .ssv with its verdict (a design
+    that does not fit too, marked so); with --strict a design that does not fit is a DesignError (one line,
+    exit 2) and nothing is written."""
     from auv_cosim.design.errors import DesignError
     from auv_cosim.design.parameter_set import write_parameter_set
     from auv_cosim.design.rule import plane_design
@@ -162,11 +163,12 @@ def _design(args):
     options = {key: value for key, value in vars(args).items()
                if key in DESIGN_OPTIONS and value is not None}
     design = plane_design(**options)
-    if not design.feasible:
+    if args.strict and not design.feasible:
         raise DesignError("; ".join(design.problems))
     print("\n".join(design_lines(design)))
     if args.out:
-        print(f"wrote {write_parameter_set(design, args.out)}")
+        verdict = "fits the fins" if design.feasible else "does not fit, marked so in the file"
+        print(f"wrote {write_parameter_set(design, args.out)} ({verdict})")
 
 
 def _pole(text):
@@ -201,7 +203,10 @@ def _design_parser(commands):
     design.add_argument("--poles", type=_pole, nargs=2, metavar="POLE",
                         help="the two sliding poles [rad/s] instead of the bandwidth rule, e.g. --poles -0.5 -0.5, "
                              "'(-0.5+0.2j)' '(-0.5-0.2j)' or '(-1e-3)' (in brackets when not a plain number)")
-    design.add_argument("--out", type=Path, help="write the controllers' parameters to this .ssv")
+    design.add_argument("--out", type=Path, help="write the controllers' parameters and the verdict to this .ssv "
+                                                 "(a design that does not fit too, marked so)")
+    design.add_argument("--strict", action="store_true", help="refuse a design that does not fit: exit 2 naming "
+                                                              "what does not fit, print and write nothing")
     design.set_defaults(handler=_design)
     return design
 

@@ -26,6 +26,7 @@ FIN_LIMIT, FIN_RATE, FIN_LAG = 0.349, 0.52, 0.1  # rad, rad/s, s: the design not
 FAST2_AT_0175 = dict(current="fast2", current_scale=0.175 / 7.0)  # 2 + 5 sin(1.8 t - pi/2) scaled to a 0.175 peak
 FITTING = dict(plane="diving", current="fast2", current_scale=0.02, uncertainty=0.2)  # 0.14 rad peak: it fits
 MATRICES = {"steering": steering_matrices, "diving": diving_matrices}
+DESIGN_DIGITS = 5e-8  # relative: half a unit in the 8th significant digit, to which a .ssv holds the designed gains
 
 
 @pytest.fixture(scope="module")
@@ -204,13 +205,45 @@ def _run(argv, capsys):
     return code, out, err
 
 
-def test_an_infeasible_specification_exits_2_with_one_line(capsys):
-    code, out, err = _run(["design", "--plane", "diving", "--current", "fast2", "--current-scale", "0.025",
-                           "--uncertainty", "0.2"], capsys)
-    assert code == 2 and out == ""
+INFEASIBLE = ["design", "--plane", "diving", "--current", "fast2", "--current-scale", "0.025", "--uncertainty", "0.2"]
+INFEASIBLE_NEEDS = "the reference and the disturbance need 0.374 rad of fin"  # > the 0.349 rad fin limit
+
+
+@pytest.mark.parametrize("argv, fragments", [
+    (INFEASIBLE, (f"auv-cosim design: {INFEASIBLE_NEEDS}", "the largest current that fits is 0.152 rad")),
+    (["design", "--plane", "steering", "--poles", "-3", "-3"],
+     ("auv-cosim design: the u_eq (signDO, STA) loop has",
+      "the fastest double sliding pole that keeps it is -0.5717 rad/s")),
+])
+def test_under_strict_a_design_that_does_not_fit_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, argv,
+                                                                                         fragments):
+    path = tmp_path / "design.ssv"
+    code, out, err = _run([*argv, "--strict", "--out", str(path)], capsys)
+    assert code == 2 and out == "" and not path.exists()
     assert len(err.splitlines()) == 1
-    assert err.startswith("auv-cosim design: the reference and the disturbance need 0.374 rad of fin")
-    assert "the largest current that fits is 0.152 rad" in err
+    assert err.startswith(fragments[0]) and fragments[1] in err
+
+
+def _verdict(path):
+    (verdict,) = etree.parse(str(path)).getroot().findall(
+        "ssv:Annotations/ssc:Annotation[@type='auv_cosim.design.verdict']/Verdict",
+        {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+         "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"})
+    return verdict.get("fits"), [problem.text for problem in verdict]
+
+
+def test_a_design_that_does_not_fit_is_printed_and_written_marked_with_its_numbers(tmp_path, capsys):
+    path = tmp_path / "diving.ssv"
+    code, out, err = _run([*INFEASIBLE, "--out", str(path)], capsys)
+    assert code == 0 and err == ""
+    assert f"verdict: does not fit: {INFEASIBLE_NEEDS}" in out
+    assert f"wrote {path} (does not fit, marked so in the file)" in out
+    assert _ssv_schema().validate(etree.parse(str(path))), _ssv_schema().error_log
+    fits, problems = _verdict(path)
+    assert fits == "false" and len(problems) == 1
+    assert problems[0].startswith(INFEASIBLE_NEEDS) and "the largest current that fits is 0.152 rad" in problems[0]
+    plane, groups = read_parameter_set(path)  # the gains are written whatever the verdict
+    assert plane == "diving" and {"signdo", "ude", "sta", "lqi", "reference"} <= set(groups)
 
 
 @pytest.mark.parametrize("argv, fragment", [
@@ -219,7 +252,6 @@ def test_an_infeasible_specification_exits_2_with_one_line(capsys):
     (["--disturbance", "0.1"], "needs both |d|max (disturbance) and |d'|max (disturbance_rate)"),
     (["--current", "storm"], "current = 'storm' is not one of"),
     (["--poles", "0.5", "-0.5"], "every sliding pole must have a negative real part"),
-    (["--poles", "-3", "-3"], "the fastest double sliding pole that keeps it is -0.5717 rad/s"),
 ])
 def test_a_malformed_specification_exits_2_with_one_line(capsys, argv, fragment):
     code, out, err = _run(["design", "--plane", "steering", *argv], capsys)
@@ -238,9 +270,10 @@ def test_a_fitting_design_prints_and_writes_a_valid_parameter_set(tmp_path, caps
     code, out, err = _run(["design", "--plane", "diving", "--current", "fast2", "--current-scale", "0.02",
                            "--uncertainty", "0.2", "--out", str(path)], capsys)
     assert code == 0 and err == ""
-    assert "verdict: fits the fins" in out and f"wrote {path}" in out
+    assert "verdict: fits the fins" in out and f"wrote {path} (fits the fins)" in out
     root = etree.parse(str(path)).getroot()
     assert _ssv_schema().validate(root), _ssv_schema().error_log
+    assert _verdict(path) == ("true", [])
     assert root.tag == "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet"
     assert root.prefix == "ssv" and root.get("name") == "diving"
     plane, groups = read_parameter_set(path)
@@ -255,13 +288,15 @@ def test_the_parameter_set_binds_into_a_system_the_master_runs(designs, fmu_dir,
     path = write_parameter_set(d, tmp_path / "diving.ssv")
     system = bind(SYSTEMS["auv-slow-sta"], path, "auv-slow-sta-designed")
     diving = dict(system.component("diving").parameters)
-    assert (diving["K3"], diving["K4"], diving["S1"], diving["u_saturation"]) == (d.k3, d.k4, d.smc.surface[0], True)
+    designed = pytest.approx((d.k3, d.k4, d.smc.surface[0]), rel=DESIGN_DIGITS)  # the set's 8 significant digits
+    assert (diving["K3"], diving["K4"], diving["S1"]) == designed and diving["u_saturation"] is True
+    assert (diving["A11"], diving["B1"]) == (d.spec.a[0][0], d.spec.b[0])  # the plane's model, exactly
     assert dict(system.component("steering").parameters) == dict(SYSTEMS["auv-slow-sta"].component("steering")
                                                                  .parameters)  # the other plane is left alone
     ude = dict(bind(SYSTEMS["auv-slow-ude"], path, "ude-designed").component("diving").parameters)
-    assert (ude["tau"], ude["K2"]) == (d.smc.tau, d.smc.k2)
+    assert (ude["tau"], ude["K2"]) == pytest.approx((d.smc.tau, d.smc.k2), rel=DESIGN_DIGITS)
     result = simulate(write_archive(system, fmu_dir, tmp_path), stop_time=14.0)
-    s = np.array(d.smc.surface)
+    s = np.array([diving[f"S{i}"] for i in (1, 2, 3)])
     error = np.stack([result[f"plant.{x}"] - result[f"reference.{x}_r"] for x in ("q", "theta", "z")], axis=1)
     assert result["diving.sigma"][1:] == pytest.approx(error[1:] @ s, abs=1e-9)  # the designed surface is in use
     assert np.max(np.abs(result["diving.u"])) <= FIN_LIMIT  # u_saturation with u_limit = the fin limit

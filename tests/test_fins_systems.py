@@ -6,15 +6,16 @@ or a second simulation of the same system (anti-windup off, explicit STA); the d
 with what the rule writes when run again.
 """
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from auv_cosim.design.parameter_set import read_parameter_set
+from auv_cosim.design.parameter_set import parameter_groups, read_parameter_set
 from auv_cosim.master import simulate
 from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.current import PROFILES
-from auv_cosim.ssp.fin_designs import PLANES, write_designs
+from auv_cosim.ssp.fin_designs import PLANES, fins_designs, write_designs
 from auv_cosim.ssp.scenarios import AUV_CURRENTS, FINS_CURRENT_PEAK, FINS_DESIGNS, SYSTEMS, fins_design_path, \
     with_parameters
 from auv_cosim.ssp.writer import write_archive
@@ -33,6 +34,9 @@ WINDUP_STEP = -10.0  # m, z positive up: an unshaped 10 m dive
 WINDUP_START, WINDUP_STOP = 10.0, 80.0  # s: the default depth step time; one step only, then settle
 RECOVERY = 5.0  # s after the stern plane leaves saturation
 BAND = 0.02  # of the step
+# Relative: 150 times the largest difference measured between two machines' LAPACK kernels in the rule's gains (same
+# numpy and scipy: 6e-15, LQI Kx3 of the diving plane; Kx1 of steering 0.3401557508685921 against ...914)
+KERNEL_NOISE = 1e-12
 
 
 def _run(fmu_dir, tmp_path, name, stop, overrides=None, outputs=None):
@@ -49,13 +53,39 @@ def _rms(x):
 
 # --- the designs and what the systems bind ------------------------------------------------------------------
 
-def test_committed_designs_are_what_the_rule_writes(tmp_path):
-    generated = {path.name: path.read_bytes() for path in write_designs(tmp_path)}
+@pytest.fixture(scope="module")
+def designs():
+    """The designs of the -fins systems as the rule gives them on this machine (5 s each)."""
+    return fins_designs()
+
+
+def _perturbed(design, factor):
+    """The design with every gain the rule computes scaled by factor, as another machine's kernels might give it."""
+    smc, lqi = design.smc, design.lqi
+    smc = replace(smc, surface=tuple(v * factor for v in smc.surface), k=smc.k * factor, tau=smc.tau * factor,
+                  k2=smc.k2 * factor)
+    lqi = replace(lqi, kx=tuple(v * factor for v in lqi.kx), ki=lqi.ki * factor)
+    return replace(design, smc=smc, k1=design.k1 * factor, k3=design.k3 * factor, k4=design.k4 * factor, lqi=lqi)
+
+
+def test_committed_designs_are_what_the_rule_writes(tmp_path, designs):
+    generated = {path.name: path.read_bytes() for path in write_designs(tmp_path, designs)}
     committed = {path.name: path.read_bytes() for path in FINS_DESIGNS.iterdir()}
     assert set(committed) == set(generated) == {fins_design_path(c, p, s).name for c in AUV_CURRENTS
                                                 for p in PLANES for s in (".ssv", ".txt")}
     stale = [name for name in generated if committed[name] != generated[name]]
     assert not stale, f"regenerate with python -m auv_cosim.ssp.fin_designs: {stale}"
+
+
+def test_a_design_is_written_the_same_whatever_the_last_digits_of_its_gains(designs):
+    """Every machine writes the committed bytes: no gain of a -fins design is within KERNEL_NOISE of a rounding
+    boundary of the .ssv's digits, so gains that differ by that much give the same parameter set."""
+    for key, design in designs.items():
+        written = parameter_groups(design)
+        for factor in (1.0 - KERNEL_NOISE, 1.0 + KERNEL_NOISE):
+            moved = {group: [(name, value) for (name, value), (_, mine) in zip(values, written[group]) if value != mine]
+                     for group, values in parameter_groups(_perturbed(design, factor)).items()}
+            assert not any(moved.values()), (key, factor, moved)
 
 
 @pytest.mark.parametrize("name", FINS)

@@ -18,7 +18,23 @@ whose ``name`` is the designed plane ("steering" or "diving"). Each parameter is
 - the group "reference", for the Reference component: <signal>_mode = "steps_limited" and the
   limits the design assumed, <signal>_rate_limit, <signal>_acceleration_limit and <signal>_jerk_time
   (= acceleration / jerk), signal "heading" for the steering plane, "depth" for diving.
-Reals carry the unit of their FMU variable, defined in the set's ``ssv:Units``.
+Reals carry the unit of their FMU variable, defined in the set's ``ssv:Units``. The values the rule
+designs (S, K, K1, tau, K2, K3, K4, Kx, Ki) are written to SIGNIFICANT_DIGITS (8) significant digits,
+as the shortest text of the rounded value; the plane model (A, B), the fin limit and the reference's
+limits are the specification's, written exactly. The reason: the rule's numbers come out of LAPACK
+(scipy's Riccati solver, numpy's eigenvalues and solves), whose kernels differ by machine in the last
+bits; with the same numpy and scipy one machine gave the LQI gain Kx1 = 0.3401557508685921 and another
+0.3401557508685914 (2e-15 relative; 6e-15 the largest difference, Kx3 of the diving plane). Eight
+digits are 1e5 times coarser than that, so every machine writes the same bytes (tests/test_fins_systems.py
+checks that no value the -fins designs round lies within 1e-12 of a rounding boundary), and still 1e6
+times finer than the vehicle's data justify (its hydrodynamic coefficients have 2 significant digits,
+auv_cosim.plant_fmu.nps_auv2). The model, computed from those data by plain float arithmetic
+(auv_cosim.plant_fmu.auv), is the same on every machine and stays the plant's nominal model exactly.
+
+The set's ``ssc:Annotations`` hold the design's verdict, one annotation of type VERDICT_ANNOTATION:
+``<Verdict fits="true"/>``, or ``<Verdict fits="false">`` with one ``<Problem>`` per line of what does
+not fit, with its numbers (auv_cosim.design.rule, PlaneDesign.problems). `auv-cosim design` writes a
+design that does not fit too, marked so, unless --strict.
 
 An SSP binding cannot pick one group out of a set, so bind() does it: for each controller
 component of the system on the set's plane, the group of the controller it runs, and the reference
@@ -38,6 +54,18 @@ from auv_cosim.ssp.scenarios import CONTROLLERS, with_parameters
 REFERENCE_GROUP = "reference"
 SCHEMA = "SystemStructureParameterValues.xsd"
 SAFE_XML = dict(resolve_entities=False, no_network=True, load_dtd=False)
+SIGNIFICANT_DIGITS = 8  # of every value the rule designs (module docstring: the machines' LAPACK kernels)
+VERDICT_ANNOTATION = "auv_cosim.design.verdict"  # the ssc:Annotation type of the design's verdict
+
+
+def rounded(value):
+    """A designed value as the set holds it: rounded to SIGNIFICANT_DIGITS (module docstring)."""
+    return float(f"{float(value):.{SIGNIFICANT_DIGITS}g}")
+
+
+def _designed(values):
+    """[(variable, value)] with the Reals rounded (module docstring); Booleans and Strings as they are."""
+    return [(name, value if isinstance(value, (bool, str)) else rounded(value)) for name, value in values]
 
 
 def _plane_model(design):
@@ -52,15 +80,15 @@ def _limits(design):
 
 def _smc(design, observer):
     surface = [(f"S{i + 1}", v) for i, v in enumerate(design.smc.surface)]
-    return _plane_model(design) + surface + [("K", design.smc.k)] + _limits(design) + observer
+    return _plane_model(design) + _designed(surface + [("K", design.smc.k)]) + _limits(design) + _designed(observer)
 
 
 FMU_PARAMETERS = {  # FMU name -> its parameters from a PlaneDesign
     "SignDoSmc": lambda d: _smc(d, [("K1", d.k1), ("gain_domain", "input")]),
     "UdeSmc": lambda d: _smc(d, [("tau", d.smc.tau), ("K2", d.smc.k2)]),
     "StaSmc": lambda d: _smc(d, [("K3", d.k3), ("K4", d.k4), ("gain_domain", "sigma")]),
-    "LqiController": lambda d: (_plane_model(d) + [(f"Kx{i + 1}", k) for i, k in enumerate(d.lqi.kx)]
-                                + [("Ki", d.lqi.ki)] + _limits(d)),
+    "LqiController": lambda d: (_plane_model(d) + _designed([(f"Kx{i + 1}", k) for i, k in enumerate(d.lqi.kx)]
+                                                            + [("Ki", d.lqi.ki)]) + _limits(d)),
 }
 
 
@@ -98,6 +126,16 @@ def _text(value):
         else repr(float(value))
 
 
+def _verdict(design, tag):
+    """The ssc:Annotations element holding the design's verdict (module docstring)."""
+    annotations = etree.Element(tag("ssv", "Annotations"))
+    annotation = etree.SubElement(annotations, tag("ssc", "Annotation"), type=VERDICT_ANNOTATION)
+    verdict = etree.SubElement(annotation, "Verdict", fits="true" if design.feasible else "false")
+    for problem in design.problems:
+        etree.SubElement(verdict, "Problem").text = problem
+    return annotations
+
+
 def parameter_set(design):
     """The ssv:ParameterSet element of a design (module docstring)."""
     tag = lambda prefix, name: f"{{{NS[prefix]}}}{name}"
@@ -122,6 +160,7 @@ def parameter_set(design):
     for unit in sorted(units):
         etree.SubElement(etree.SubElement(definitions, tag("ssc", "Unit"), name=unit), tag("ssc", "BaseUnit"),
                          BASE_UNITS[unit])
+    root.append(_verdict(design, tag))
     return root
 
 
