@@ -29,6 +29,7 @@ integrator runs as without a limit. signDO has no integrator, so nothing winds u
 import math
 
 from auv_cosim.controller_fmu.controller import Controller
+from auv_cosim.plant_fmu.summation import left_to_right_sum
 
 GAIN_DOMAINS = frozenset({"sigma", "input", "printed"})
 DISCRETISATIONS = frozenset({"explicit", "implicit"})
@@ -201,7 +202,7 @@ class SlidingModeController(Controller):
             raise ValueError(f"S*B = {self.sb!r} (S = {s}, B = {b}) must be non-zero with a finite inverse: "
                              "else the sliding surface does not see the input, (S B)^-1 in eq. (16) is singular")
         self._inv_sb = 1.0 / self.sb
-        self._sa = tuple(sum(s[i] * a[i][j] for i in range(3)) for j in range(3))
+        self._sa = tuple(left_to_right_sum(s[i] * a[i][j] for i in range(3)) for j in range(3))
         if not all(math.isfinite(v) for v in self._sa):
             raise ValueError(f"S A = {self._sa} (S = {s}, A = {a}) is not finite: A or S too large")
         self.observer = make_observer(self.sb)

@@ -27,6 +27,7 @@ step that follows, xi += h (y - y_r), with the error and demand of that last sam
 import math
 
 from auv_cosim.controller_fmu.controller import Controller
+from auv_cosim.plant_fmu.summation import left_to_right_sum
 
 
 def dot3(a, b):
@@ -41,7 +42,7 @@ def feedforward_row(a, b):
                          "the plane for the feedforward b.(dx_r - A x_r) / (b.b)")
     inverse = 1.0 / bb
     row_dx = tuple(v * inverse for v in b)
-    row_x = tuple(inverse * sum(b[i] * a[i][j] for i in range(3)) for j in range(3))
+    row_x = tuple(inverse * left_to_right_sum(b[i] * a[i][j] for i in range(3)) for j in range(3))
     if not all(math.isfinite(v) for v in row_dx + row_x):
         raise ValueError(f"B^T A / (B.B) = {row_x} (A = {a}, B = {tuple(b)}) is not finite: A or B too large")
     return row_dx, row_x

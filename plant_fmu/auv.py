@@ -22,6 +22,7 @@ from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.actuator import FinActuator
 from auv_cosim.plant_fmu.plant import Plant
 from auv_cosim.plant_fmu.linear3 import LinearPlant3
+from auv_cosim.plant_fmu.summation import left_to_right_sum
 from auv_cosim.controller_fmu.paper_gains import SURFACE_Y, SURFACE_Z
 
 
@@ -98,9 +99,9 @@ class LumpedUncertainty:
                              f"{tuple(b_nominal)}: must be non-zero with a finite inverse (the surface must see b)")
         self.inv_sb = 1.0 / sb
         self.s_da = tuple(
-            sum(surface[i] * (a_plant[i][j] - a_nominal[i][j]) for i in range(3)) for j in range(3)
+            left_to_right_sum(surface[i] * (a_plant[i][j] - a_nominal[i][j]) for i in range(3)) for j in range(3)
         )
-        self.s_db = sum(surface[i] * (b_plant[i] - b_nominal[i]) for i in range(3))
+        self.s_db = left_to_right_sum(surface[i] * (b_plant[i] - b_nominal[i]) for i in range(3))
         if not all(math.isfinite(v) for v in (*self.s_da, self.s_db)):
             raise ValueError(f"{label} (A_p - A, b_p - b) = {(*self.s_da, self.s_db)}: not finite, the surface "
                              f"{label} = {tuple(surface)} is too large")

@@ -7,23 +7,25 @@ of this project (checked against scipy in the tests).
 """
 import math
 
+from auv_cosim.plant_fmu.summation import left_to_right_sum
+
 
 def matmul(a, b):
     """Product of two square matrices given as tuples of row tuples."""
     n = len(a)
     return tuple(
-        tuple(sum(a[i][k] * b[k][j] for k in range(n)) for j in range(n)) for i in range(n)
+        tuple(left_to_right_sum(a[i][k] * b[k][j] for k in range(n)) for j in range(n)) for i in range(n)
     )
 
 
 def matvec(a, x):
-    return tuple(sum(a_ij * x_j for a_ij, x_j in zip(row, x)) for row in a)
+    return tuple(left_to_right_sum(a_ij * x_j for a_ij, x_j in zip(row, x)) for row in a)
 
 
 def expm(a):
     """Matrix exponential e^a of a small square matrix (tuple of row tuples)."""
     n = len(a)
-    norm = max(sum(abs(v) for v in row) for row in a)
+    norm = max(left_to_right_sum(abs(v) for v in row) for row in a)
     if not math.isfinite(norm):
         raise ValueError(f"matrix exponential of a matrix with norm {norm!r}: not finite (A h overflows)")
     squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0

@@ -73,6 +73,7 @@ from auv_cosim.fmi.checks import INPUTS_MUST_BE_FINITE, require_finite
 from auv_cosim.plant_fmu import nps_auv2
 from auv_cosim.plant_fmu.actuator import FinActuator
 from auv_cosim.plant_fmu.plant import Plant
+from auv_cosim.plant_fmu.summation import left_to_right_sum
 
 # -- the vehicle: npsauv.m (2019) [1]; the values the linear planes share come from nps_auv2 ------
 LENGTH = nps_auv2.LENGTH  # L = 5.3 m
@@ -208,13 +209,13 @@ def _check_positive_definite(matrix):
     sym = [[0.5 * (matrix[i][j] + matrix[j][i]) for j in range(n)] for i in range(n)]
     lower = [[0.0] * n for _ in range(n)]
     for j in range(n):
-        pivot = sym[j][j] - sum(lower[j][k] * lower[j][k] for k in range(j))
+        pivot = sym[j][j] - left_to_right_sum(lower[j][k] * lower[j][k] for k in range(j))
         if not (pivot > 0.0 and math.isfinite(pivot)):
             raise ValueError(f"the mass matrix M = M_RB + M_A is not positive definite (pivot {j + 1} = {pivot!r}): "
                              "the added-mass derivatives (...dot) or rho give a non-positive kinetic energy")
         lower[j][j] = math.sqrt(pivot)
         for i in range(j + 1, n):
-            lower[i][j] = (sym[i][j] - sum(lower[i][k] * lower[j][k] for k in range(j))) / lower[j][j]
+            lower[i][j] = (sym[i][j] - left_to_right_sum(lower[i][k] * lower[j][k] for k in range(j))) / lower[j][j]
 
 
 def inverse(matrix):

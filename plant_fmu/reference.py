@@ -32,6 +32,8 @@ the first one.
 """
 import math
 
+from auv_cosim.plant_fmu.summation import left_to_right_sum
+
 SIGNAL_MODES = frozenset({"constant", "steps", "sine", "steps_limited"})
 STEP_MODES = frozenset({"steps", "steps_limited"})  # the square waves
 SETTLED = 60.0  # a response older than 60 time constants has settled to rounding
@@ -284,11 +286,11 @@ class SwayDynamics:
             v = real * math.cos(angle) - imaginary * math.sin(angle)
         elif heading.mode == "steps_limited":
             _, recent = heading.switches(t, self.settled_time(heading))
-            v = sum((heading.direction(sign) * self._limited_switch(heading.transition, s) for sign, s in recent),
-                    0.0)
+            v = left_to_right_sum(heading.direction(sign) * self._limited_switch(heading.transition, s)
+                                  for sign, s in recent)
         else:
             _, recent = heading.switches(t, self.settled_time(heading))
-            v = heading.amplitude * sum(sign * self._switch(s, 1.0 / heading.tau) for sign, s in recent)
+            v = heading.amplitude * left_to_right_sum(sign * self._switch(s, 1.0 / heading.tau) for sign, s in recent)
         return v, self.p * v + self.q1 * r + self.q2 * dr
 
     def _limited_switch(self, transition, s):
