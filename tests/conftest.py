@@ -1,14 +1,49 @@
-"""Shared fixtures: the FMUs and system archives are built once per test session."""
+"""Shared fixtures: every kind of artifact (the FMUs and system archives, the native FMUs and systems, the system
+FMUs) is built once per test session, for all its pytest-xdist workers (tests/shared_builds.py), and every
+temporary file of the session lands in the session's own base temporary folder."""
+import tempfile
+
 import pytest
 
 from auv_cosim.build.fmus import build_all
+from auv_cosim.build.system_fmus import build_system_fmus
 from auv_cosim.ssp.writer import write_archives
+from tests.native_support import native_folder
+from tests.shared_builds import built_once, session_folder
+
+
+@pytest.fixture(scope="session", autouse=True)
+def session_temporary_folder(tmp_path_factory):
+    """TMPDIR (and tempfile's folder) for this process's tests, the programs they start and the FMUs they
+    extract: a folder of the session's base temporary folder, so that nothing is left in the machine's /tmp
+    and concurrent sessions never touch each other's files."""
+    folder = tmp_path_factory.mktemp("tmp")
+    patch = pytest.MonkeyPatch()
+    patch.setenv("TMPDIR", str(folder))
+    patch.setattr(tempfile, "tempdir", str(folder))
+    yield folder
+    patch.undo()
+
+
+def _build_fmus_and_archives(folder):
+    build_all(folder)
+    write_archives(folder)
 
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """A folder holding every built FMU and every .ssp archive."""
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
-    write_archives(out)
-    return out
+    return built_once(session_folder(tmp_path_factory) / "fmus", _build_fmus_and_archives)
+
+
+@pytest.fixture(scope="session")
+def native_fmu_dir(fmu_dir):
+    """<fmu_dir>/native: every native FMU and the native variant of every system whose FMUs all have one."""
+    return native_folder(fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def system_fmu_dir(fmu_dir, tmp_path_factory):
+    """A folder holding <system>.fmu, the system FMU, for every system archive of fmu_dir."""
+    return built_once(session_folder(tmp_path_factory) / "system_fmus",
+                      lambda folder: build_system_fmus(fmu_dir, destination=folder))

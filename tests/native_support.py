@@ -10,6 +10,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from auv_cosim.build.native import build_native
 from auv_cosim.master.slaves import Log
+from tests.shared_builds import built_once
 
 FMI_ERROR = 3
 # fmpy's logger proxy (fmpy.logging.addLoggerProxy, which formats the variadic message in C) forwards to one
@@ -22,10 +23,9 @@ _LOGS = []
 
 @functools.lru_cache(maxsize=None)
 def native_folder(fmu_dir):
-    """<fmu_dir>/native with every native FMU and native system, built once from the session's pythonfmu FMUs."""
-    folder = Path(fmu_dir) / "native"
-    build_native(folder, fmu_dir)
-    return folder
+    """<fmu_dir>/native with every native FMU and native system, built once per session (for all its processes)
+    from the session's pythonfmu FMUs; the fixture native_fmu_dir (tests/conftest.py) returns it."""
+    return built_once(Path(fmu_dir) / "native", lambda folder: build_native(folder, fmu_dir))
 
 
 @functools.lru_cache(maxsize=None)

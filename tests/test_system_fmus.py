@@ -19,7 +19,6 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 from fmpy.validation import validate_fmu
 
-from auv_cosim.build.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
 from tests.fmu_host import ERROR, FmuHost
@@ -27,14 +26,6 @@ from tests.fmu_host import ERROR, FmuHost
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEMS = sorted(path.stem for path in (ROOT / "ssp" / "systems").glob("*.ssd"))
 SHORT_STEPS = 120  # the horizon of the every-system comparisons, in system steps
-
-
-@pytest.fixture(scope="session")
-def system_fmus(fmu_dir, tmp_path_factory):
-    """The folder holding <system>.fmu for every system of fmu_dir."""
-    folder = tmp_path_factory.mktemp("system_fmus")
-    build_system_fmus(fmu_dir, destination=folder)
-    return folder
 
 
 def _config(path):
@@ -49,8 +40,8 @@ def _same(ours, theirs, rows=slice(None)):
 
 
 @pytest.mark.parametrize("system", SYSTEMS)
-def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmus):
-    path = system_fmus / f"{system}.fmu"
+def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmu_dir):
+    path = system_fmu_dir / f"{system}.fmu"
     h = _config(path)["step_size"]
     stop = SHORT_STEPS * h
     ours = simulate(fmu_dir / f"{system}.ssp", stop_time=stop)
@@ -59,23 +50,23 @@ def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmus):
     assert _same(ours, theirs) == []
 
 
-def test_a_whole_run_with_a_coarser_output_interval(fmu_dir, system_fmus):
+def test_a_whole_run_with_a_coarser_output_interval(fmu_dir, system_fmu_dir):
     """auv-fast2-sta over its whole horizon; fmpy's default output interval (the DefaultExperiment step
     doubled until there are at most 1000 rows) makes every doStep run many inner steps."""
     ours = simulate(fmu_dir / "auv-fast2-sta.ssp")
-    theirs = fmpy.simulate_fmu(str(system_fmus / "auv-fast2-sta.fmu"))
-    stride = round((theirs["time"][1] - theirs["time"][0]) / _config(system_fmus / "auv-fast2-sta.fmu")["step_size"])
+    theirs = fmpy.simulate_fmu(str(system_fmu_dir / "auv-fast2-sta.fmu"))
+    stride = round((theirs["time"][1] - theirs["time"][0]) / _config(system_fmu_dir / "auv-fast2-sta.fmu")["step_size"])
     # 100 s at 1e-3 s: 100000 steps, 781 outputs every 128 steps, then one of 32 steps to the stop time
     assert stride == 128 and len(theirs) == 783 and theirs["time"][-1] == 100.0
     assert _same(ours[::stride], theirs[:-1]) == []
     assert _same(ours[-1:], theirs[-1:]) == []
 
 
-def test_fmpy_command_line_writes_the_masters_numbers(fmu_dir, system_fmus, tmp_path):
+def test_fmpy_command_line_writes_the_masters_numbers(fmu_dir, system_fmu_dir, tmp_path):
     out = tmp_path / "x.csv"
     stop = SHORT_STEPS * 1e-3
     done = subprocess.run([sys.executable, "-m", "fmpy.cli", "simulate",
-                           str(system_fmus / "auv-fast2-sta.fmu"), "--output-file", str(out), "--stop-time",
+                           str(system_fmu_dir / "auv-fast2-sta.fmu"), "--output-file", str(out), "--stop-time",
                            repr(stop), "--output-interval", "0.001"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     written = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
@@ -86,35 +77,35 @@ def test_fmpy_command_line_writes_the_masters_numbers(fmu_dir, system_fmus, tmp_
         assert np.array_equal(written[written.dtype.names[index]], ours[name]), name
 
 
-def test_jacobi_coupling_is_a_parameter(fmu_dir, system_fmus):
+def test_jacobi_coupling_is_a_parameter(fmu_dir, system_fmu_dir):
     stop = SHORT_STEPS * 1e-4
     ours = simulate(fmu_dir / "benchmark-fast-sta.ssp", stop_time=stop, coupling="jacobi")
-    theirs = fmpy.simulate_fmu(str(system_fmus / "benchmark-fast-sta.fmu"), stop_time=stop, output_interval=1e-4,
+    theirs = fmpy.simulate_fmu(str(system_fmu_dir / "benchmark-fast-sta.fmu"), stop_time=stop, output_interval=1e-4,
                                start_values={"coupling": "jacobi"})
     assert _same(ours, theirs) == []
     gauss_seidel = simulate(fmu_dir / "benchmark-fast-sta.ssp", stop_time=stop)
     assert not np.array_equal(gauss_seidel["controller.u"], theirs["controller.u"])  # the choice matters
 
 
-def test_a_bound_parameter_changes_the_run_as_the_master_does(fmu_dir, system_fmus):
+def test_a_bound_parameter_changes_the_run_as_the_master_does(fmu_dir, system_fmu_dir):
     """Over 2500 steps of one doStep each, past the end of the system FMU's buffer of 2000 rows."""
     stop = 2500 * 1e-3
     with Session(fmu_dir / "auv-fast2-sta.ssp") as session:
         ours = session.run([("plant", "uncertainty", 0.1)], stop_time=stop)
         default = session.run([], stop_time=stop)
-    theirs = fmpy.simulate_fmu(str(system_fmus / "auv-fast2-sta.fmu"), stop_time=stop, output_interval=1e-3,
+    theirs = fmpy.simulate_fmu(str(system_fmu_dir / "auv-fast2-sta.fmu"), stop_time=stop, output_interval=1e-3,
                                start_values={"plant.uncertainty": 0.1})
     assert _same(ours, theirs) == []
     assert not np.array_equal(default["plant.psi"], theirs["plant.psi"])
 
 
-def test_model_description(fmu_dir, system_fmus):
+def test_model_description(fmu_dir, system_fmu_dir):
     """validate_fmu is clean; the DefaultExperiment is the system's; the outputs are the CSV's columns, the
     parameters the SSD's bindings at their bound values."""
     for system in SYSTEMS:
-        path = system_fmus / f"{system}.fmu"
+        path = system_fmu_dir / f"{system}.fmu"
         assert validate_fmu(str(path)) == [], system
-    path = system_fmus / "auv-fast2-sta.fmu"
+    path = system_fmu_dir / "auv-fast2-sta.fmu"
     md = fmpy.read_model_description(str(path))
     experiment = md.defaultExperiment
     assert (float(experiment.startTime), float(experiment.stopTime), float(experiment.stepSize)) == (0.0, 100.0, 1e-3)
@@ -129,12 +120,12 @@ def test_model_description(fmu_dir, system_fmus):
     assert not md.coSimulation.needsExecutionTool
 
 
-def test_fmpy_plots_the_result(system_fmus, tmp_path):
+def test_fmpy_plots_the_result(system_fmu_dir, tmp_path):
     """fmpy.util.plot_result draws with plotly (the figure it shows, or writes with kaleido); the same figure
     written as HTML here, since a static image needs a browser."""
     from fmpy.util import create_plotly_figure
 
-    result = fmpy.simulate_fmu(str(system_fmus / "auv-fast2-sta.fmu"), stop_time=1.0)
+    result = fmpy.simulate_fmu(str(system_fmu_dir / "auv-fast2-sta.fmu"), stop_time=1.0)
     figure = create_plotly_figure(result, names=["plant.psi", "plant.delta_r_applied"])
     assert len(figure.data) == 2  # one subplot per variable
     assert np.array_equal(figure.data[0].y, result["plant.psi"])
@@ -162,15 +153,15 @@ def _errors(results):
     return failed[0]["call"], " ".join(message for _, message in failed[0]["log"])
 
 
-def test_a_bad_parameter_is_fmi2error_naming_the_component_and_variable(host, system_fmus):
-    call, message = _errors(host.request(system_fmus / "benchmark-fast-sta.fmu", _calls({"controller.K": -1.0})))
+def test_a_bad_parameter_is_fmi2error_naming_the_component_and_variable(host, system_fmu_dir):
+    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", _calls({"controller.K": -1.0})))
     assert call == "exit"
     assert "component 'controller' (SignDoSmc.fmu)" not in message  # the STA system's controller is StaSmc
     assert "component 'controller' (StaSmc.fmu)" in message and "K = -1.0" in message
 
 
-def test_a_bad_coupling_is_fmi2error(host, system_fmus):
-    call, message = _errors(host.request(system_fmus / "benchmark-fast-sta.fmu", _calls({"coupling": "parallel"})))
+def test_a_bad_coupling_is_fmi2error(host, system_fmu_dir):
+    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", _calls({"coupling": "parallel"})))
     assert call == "exit" and "coupling = 'parallel' must be one of gauss-seidel, jacobi" in message
 
 
@@ -179,22 +170,22 @@ def test_a_bad_coupling_is_fmi2error(host, system_fmus):
     ([(0.0, -1e-4)], "must be positive"),
     ([(1e-4, 1e-4)], "the system is at t = 0.0"),
 ])
-def test_a_bad_step_is_fmi2error(host, system_fmus, steps, expected):
+def test_a_bad_step_is_fmi2error(host, system_fmu_dir, steps, expected):
     calls = [["instantiate"], ["setup", 0.0], ["enter"], ["exit"]] + [["step", t, h] for t, h in steps]
-    call, message = _errors(host.request(system_fmus / "benchmark-fast-sta.fmu", calls))
+    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", calls))
     assert call == "step" and expected in message
 
 
-def test_an_inner_failure_names_the_component_the_call_and_the_time(host, system_fmus):
+def test_an_inner_failure_names_the_component_the_call_and_the_time(host, system_fmu_dir):
     """A sliding surface of 1e308 makes the controller's output overflow."""
     calls = _calls({"controller.S1": 1e308}, [(0.0, 1e-4), (1e-4, 1e-4)])
-    call, message = _errors(host.request(system_fmus / "benchmark-fast-sta.fmu", calls))
+    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", calls))
     assert call in ("exit", "step")
     assert "component 'controller' (StaSmc.fmu)" in message and "failed with fmi2Error" in message
 
 
-def test_a_step_past_the_stop_time_is_fmi2error(system_fmus, tmp_path):
-    slave, _ = _instance(system_fmus / "benchmark-fast-sta.fmu", tmp_path, "stop")
+def test_a_step_past_the_stop_time_is_fmi2error(system_fmu_dir, tmp_path):
+    slave, _ = _instance(system_fmu_dir / "benchmark-fast-sta.fmu", tmp_path, "stop")
     slave.setupExperiment(startTime=0.0, stopTime=2e-4)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
@@ -244,8 +235,8 @@ def _run(slave, references, first, steps, h):
     return rows
 
 
-def test_state_get_set_serialise_bit_for_bit(system_fmus, tmp_path):
-    path, h = system_fmus / "auv-fast2-sta-fins.fmu", 1e-3
+def test_state_get_set_serialise_bit_for_bit(system_fmu_dir, tmp_path):
+    path, h = system_fmu_dir / "auv-fast2-sta-fins.fmu", 1e-3
     slave, refs = _instance(path, tmp_path, "original")
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
@@ -272,8 +263,8 @@ def test_state_get_set_serialise_bit_for_bit(system_fmus, tmp_path):
     slave.freeInstance()
 
 
-def test_state_restored_into_a_fresh_instance(system_fmus, tmp_path):
-    path, h = system_fmus / "benchmark-fast-sta.fmu", 1e-4
+def test_state_restored_into_a_fresh_instance(system_fmu_dir, tmp_path):
+    path, h = system_fmu_dir / "benchmark-fast-sta.fmu", 1e-4
     slave, refs = _instance(path, tmp_path, "original")
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
@@ -289,9 +280,9 @@ def test_state_restored_into_a_fresh_instance(system_fmus, tmp_path):
         instance.freeInstance()
 
 
-def test_the_python_loop_gives_the_same_numbers(fmu_dir, system_fmus, tmp_path):
+def test_the_python_loop_gives_the_same_numbers(fmu_dir, system_fmu_dir, tmp_path):
     """Without the compiled loop it ships (another platform), the FMU steps in Python: the same numbers."""
-    source, stripped = system_fmus / "benchmark-fast-sta.fmu", tmp_path / "benchmark-fast-sta.fmu"
+    source, stripped = system_fmu_dir / "benchmark-fast-sta.fmu", tmp_path / "benchmark-fast-sta.fmu"
     with zipfile.ZipFile(source) as original, zipfile.ZipFile(stripped, "w", zipfile.ZIP_DEFLATED) as copy:
         for info in original.infolist():
             if not info.filename.startswith("resources/system_support-"):
@@ -310,19 +301,19 @@ def _recorded(fmu_dir, system, steps, h):
 
 
 @pytest.mark.parametrize("tool", ["libcosim", "ecos"])
-def test_libcosim_and_ecos_run_the_system_fmu(tool, fmu_dir, system_fmus):
+def test_libcosim_and_ecos_run_the_system_fmu(tool, fmu_dir, system_fmu_dir):
     from auv_cosim.importers import drivers as importers
 
     h = 1e-4
     names, ours = _recorded(fmu_dir, "benchmark-fast-sta", SHORT_STEPS, h)
     rows = (np.arange(SHORT_STEPS) * h)[:, None]
-    theirs = importers.run_isolated(importers.run_fmu, tool, str(system_fmus / "benchmark-fast-sta.fmu"), {}, [],
+    theirs = importers.run_isolated(importers.run_fmu, tool, str(system_fmu_dir / "benchmark-fast-sta.fmu"), {}, [],
                                     rows, names, h)
     # libcosim initialises inside its first step: its rows start after step 1
     assert np.array_equal(theirs, ours[1:] if tool == "libcosim" else ours)
 
 
-def test_the_c_host_runs_the_system_fmu(fmu_dir, system_fmus, tmp_path):
+def test_the_c_host_runs_the_system_fmu(fmu_dir, system_fmu_dir, tmp_path):
     from auv_cosim.importers import drivers as importers
     from tests.test_importers import C_HOST_SOURCE, _c_host_command
 
@@ -331,7 +322,7 @@ def test_the_c_host_runs_the_system_fmu(fmu_dir, system_fmus, tmp_path):
     build = subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(headers), "-o", str(host), str(C_HOST_SOURCE),
                             "-ldl"], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
-    h, path = 1e-3, system_fmus / "auv-fast2-sta.fmu"
+    h, path = 1e-3, system_fmu_dir / "auv-fast2-sta.fmu"
     names, ours = _recorded(fmu_dir, "auv-fast2-sta", SHORT_STEPS, h)
     unzipped = Path(fmpy.extract(str(path), unzipdir=str(tmp_path / "unzipped")))
     inputs = tmp_path / "inputs.txt"
@@ -344,9 +335,9 @@ def test_the_c_host_runs_the_system_fmu(fmu_dir, system_fmus, tmp_path):
     assert np.array_equal(table[:, 1:], ours)
 
 
-def test_an_instance_never_freed_does_not_crash_the_exit(system_fmus):
+def test_an_instance_never_freed_does_not_crash_the_exit(system_fmu_dir):
     code = ("import fmpy, sys; from fmpy.fmi2 import FMU2Slave\n"
-            f"path = {str(system_fmus / 'benchmark-fast-sta.fmu')!r}\n"
+            f"path = {str(system_fmu_dir / 'benchmark-fast-sta.fmu')!r}\n"
             "md = fmpy.read_model_description(path)\n"
             "slave = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(path),"
             " modelIdentifier=md.coSimulation.modelIdentifier, instanceName='kept')\n"
