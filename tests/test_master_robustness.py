@@ -244,25 +244,36 @@ def test_pythonfmu_state_is_never_used_after_free_at_process_exit(fmu_dir, poiso
     assert code == -signal.SIGSEGV  # without the master's guard the poisoned block is used: the check bites
 
 
+def _rows_written(folder):
+    """Whether the CSV being written in folder holds a row after its header: the run is past initialisation
+    (the first rows reach the file with the first chunk of steps)."""
+    for partial in folder.glob(".long.csv.*.partial"):
+        with open(partial, "rb") as file:
+            if file.read().count(b"\n") >= 2:
+                return True
+    return False
+
+
 def test_an_interrupted_run_stops_cleanly_and_keeps_its_rows(fmu_dir, tmp_path):
     """SIGINT (Ctrl-C) stops the run after a whole chunk of steps, never inside an FMU (which pythonfmu
     would turn into fmi2Fatal): exit code 130, one line, and the rows so far are in the CSV."""
     out = tmp_path / "long.csv"
+    stop = 400.0  # 400000 steps: far more than run before the signal, however loaded the machine
     run = subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "run", "benchmark-fast-sta", "--fmus", str(fmu_dir),
-                            "--out", str(out)], stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parent.parent,
+                            "--stop-time", repr(stop), "--out", str(out)], stderr=subprocess.PIPE, text=True,
+                           cwd=Path(__file__).parent.parent,
                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".long.csv.*.partial")) and time.monotonic() < deadline:
-        time.sleep(0.05)  # the CSV is being written: the run is under way
-    time.sleep(0.5)
-    run.send_signal(signal.SIGINT)
-    _, err = run.communicate(timeout=60)
+    deadline = time.monotonic() + 120  # a hang guard only
+    while not _rows_written(tmp_path) and run.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    run.send_signal(signal.SIGINT)  # the first chunk of rows is in the file: the run is stepping
+    _, err = run.communicate(timeout=120)
     assert run.returncode == 130, err
     match = re.fullmatch(r"auv-cosim run: interrupted at t = (\S+); the (\d+) rows up to t = \1 are in (\S+)\n", err)
     assert match and match[3] == str(out), err
     t, rows = float(match[1]), int(match[2])
     csv = read_csv(out)
-    assert len(csv) == rows and csv["time"][-1] == t and 0.0 < t < 40.0
+    assert len(csv) == rows and csv["time"][-1] == t and 0.0 < t < stop
     reference = simulate("benchmark-fast-sta", stop_time=t, fmus_dir=fmu_dir)
     assert all(np.array_equal(csv[name], reference[name]) for name in reference.dtype.names)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.csv"]
