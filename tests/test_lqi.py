@@ -346,8 +346,10 @@ def _peak_to_peak_bound(plane, result):
     return np.max(np.abs(free)) + np.trapezoid(np.abs(impulse), dx=dt, axis=0) @ np.max(np.abs(w), axis=0)
 
 
-def test_auv_slow_lqi_errors_stay_within_the_linear_bound_and_match_the_monolithic_reference(fmu_dir):
-    result = simulate("auv-slow-lqi", fmus_dir=fmu_dir)
+def test_auv_slow_lqi_errors_stay_within_the_linear_bound_and_match_the_monolithic_reference(fmu_dir, native_fmu_dir):
+    """Over the whole 100 s, on the native FMUs (the pythonfmu FMUs' numbers bit for bit,
+    tests/test_native_crosscheck.py)."""
+    result = simulate("auv-slow-lqi", fmus_dir=native_fmu_dir)
     assert result["time"][-1] == 100.0
     for plane in PLANES:
         state = PLANE_STATES[plane][2]

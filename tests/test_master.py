@@ -555,17 +555,19 @@ def test_cli_run_writes_csv_and_plot_and_reports_errors_in_one_line(fmu_dir, tmp
 
 
 # -- full horizons ---------------------------------------------------------------------------------
-def test_benchmark_sta_full_horizon_rejects_the_fast_disturbance(fmu_dir):
-    result = simulate("benchmark-fast-sta", fmus_dir=fmu_dir, outputs=["plant.x1", "plant.x2", "plant.x3"])
+# On the native FMUs, which give the pythonfmu FMUs' numbers bit for bit (tests/test_native_crosscheck.py): these
+# are properties of the systems over their whole horizon, not of pythonfmu.
+def test_benchmark_sta_full_horizon_rejects_the_fast_disturbance(native_fmu_dir):
+    result = simulate("benchmark-fast-sta", fmus_dir=native_fmu_dir, outputs=["plant.x1", "plant.x2", "plant.x3"])
     assert result["time"][-1] == 40.0 and len(result) == 400_001
     last_quarter = result[result["time"] >= 30.0]
     worst = max(float(np.max(np.abs(last_quarter[f"plant.x{i}"]))) for i in (1, 2, 3))
     assert worst < 1e-3  # section 3.2.4: STA converges under 5 sin(1.2 t) (design notes: 6.1e-5)
 
 
-def test_auv_full_horizon_tracks_and_equals_monolithic(fmu_dir):
+def test_auv_full_horizon_tracks_and_equals_monolithic(fmu_dir, native_fmu_dir):
     name = "auv-fast2-sta"
-    result = simulate(name, fmus_dir=fmu_dir)
+    result = simulate(name, fmus_dir=native_fmu_dir)
     assert result["time"][-1] == 100.0 and all(np.all(np.isfinite(result[n])) for n in result.dtype.names)
     settled = result[result["time"] >= 20.0]
     heading_error = np.max(np.abs(settled["plant.psi"] - settled["reference.psi_r"]))
