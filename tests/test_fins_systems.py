@@ -36,7 +36,9 @@ BAND = 0.02  # of the step
 
 
 def _run(fmu_dir, tmp_path, name, stop, overrides=None, outputs=None):
-    """The table's system (with overrides, as a derived archive) simulated for stop seconds at its step."""
+    """The table's system (with overrides, as a derived archive) simulated for stop seconds at its step, on the FMUs
+    of fmu_dir: the tests below pass the native ones, which give the pythonfmu FMUs' numbers bit for bit
+    (tests/test_native_crosscheck.py), since they check the systems, not pythonfmu."""
     archive = fmu_dir / f"{name}.ssp"
     if overrides:
         archive = write_archive(with_parameters(SYSTEMS[name], overrides, f"{name}-variant"), fmu_dir, tmp_path)
@@ -91,9 +93,9 @@ def test_a_fins_system_binds_its_design_the_fins_and_the_scaled_current(name):
 # --- within the fins ------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", FINS)
-def test_the_fins_and_the_commands_stay_within_the_limit(fmu_dir, name):
+def test_the_fins_and_the_commands_stay_within_the_limit(native_fmu_dir, name):
     outputs = ["steering.u", "diving.u", "plant.delta_r_applied", "plant.delta_s_applied"]
-    table = simulate(fmu_dir / f"{name}.ssp", stop_time=15.0, fmus_dir=fmu_dir, outputs=outputs)
+    table = simulate(native_fmu_dir / f"{name}.ssp", stop_time=15.0, fmus_dir=native_fmu_dir, outputs=outputs)
     for column in outputs:
         assert np.max(np.abs(table[column])) <= FIN_LIMIT * (1 + 1e-12), column
     # the limit binds (the rudder meets it in the start-up, the vehicle at rest while the heading turns)
@@ -104,10 +106,10 @@ def test_the_fins_and_the_commands_stay_within_the_limit(fmu_dir, name):
 
 @pytest.mark.parametrize("seed", (0, SEEDED), ids=("uniform", "per-coefficient"))
 @pytest.mark.parametrize("current, controller", ACCEPTANCE_CASES)
-def test_acceptance_targets_after_the_first_10_s(fmu_dir, tmp_path, current, controller, seed):
+def test_acceptance_targets_after_the_first_10_s(native_fmu_dir, tmp_path, current, controller, seed):
     name = f"auv-{current}-{controller}-fins"
     overrides = {"plant": {"uncertainty_seed": seed}} if seed else None
-    table = _run(fmu_dir, tmp_path, name, 100.0, overrides,
+    table = _run(native_fmu_dir, tmp_path, name, 100.0, overrides,
                  ["plant.psi", "reference.psi_r", "plant.z", "reference.z_r"])
     after = table["time"] >= AFTER
     heading = _rms(table["plant.psi"][after] - table["reference.psi_r"][after])
@@ -139,15 +141,15 @@ def _dive(fmu_dir, tmp_path, controller, extra=None):
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_back_within_2_percent_5_s_after_the_fins_leave_saturation(fmu_dir, tmp_path, controller):
-    saturated, recovery = _recovery(_dive(fmu_dir, tmp_path, controller))
+def test_back_within_2_percent_5_s_after_the_fins_leave_saturation(native_fmu_dir, tmp_path, controller):
+    saturated, recovery = _recovery(_dive(native_fmu_dir, tmp_path, controller))
     assert saturated > 5.0  # the step saturates the stern plane for several seconds
     assert recovery <= RECOVERY, (saturated, recovery)
 
 
-def test_without_anti_windup_ude_does_not_recover(fmu_dir, tmp_path):
+def test_without_anti_windup_ude_does_not_recover(native_fmu_dir, tmp_path):
     """The same dive with UDE's integral running free behind the clamp: the rule above then fails."""
-    saturated, recovery = _recovery(_dive(fmu_dir, tmp_path, "ude", {"diving": {"anti_windup": False}}))
+    saturated, recovery = _recovery(_dive(native_fmu_dir, tmp_path, "ude", {"diving": {"anti_windup": False}}))
     assert recovery > RECOVERY, (saturated, recovery)
 
 
@@ -171,8 +173,8 @@ def _sta_variation(fmu_dir, tmp_path, discretisation):
                    "0.495 rad/s implicit against 0.490 explicit (ratio 0.99, not >= 10; depth RMS 0.60 mm against "
                    "0.82 mm): with the fin actuator the variation comes from the loop through the lag and the rate "
                    "limit, not from the discretisation (with an ideal fin 0.151 against 0.284 rad/s, ratio 1.9)")
-def test_implicit_sta_varies_the_fin_ten_times_less_than_explicit(fmu_dir, tmp_path):
-    implicit, implicit_rms = _sta_variation(fmu_dir, tmp_path, "implicit")
-    explicit, explicit_rms = _sta_variation(fmu_dir, tmp_path, "explicit")
+def test_implicit_sta_varies_the_fin_ten_times_less_than_explicit(native_fmu_dir, tmp_path):
+    implicit, implicit_rms = _sta_variation(native_fmu_dir, tmp_path, "implicit")
+    explicit, explicit_rms = _sta_variation(native_fmu_dir, tmp_path, "explicit")
     assert implicit_rms <= explicit_rms
     assert explicit >= 10.0 * implicit, (implicit, explicit)

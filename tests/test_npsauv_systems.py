@@ -38,6 +38,8 @@ DIVE_STOP, DIVE_WINDOW = 64.0, (35.0, 63.0)  # s: full rate from about 14 s to 6
 
 
 def _variant(fmu_dir, tmp_path, name, overrides, tag):
+    """The system name with overrides, as an archive of the FMUs of fmu_dir: the long manoeuvres below run on the
+    native FMUs, the pythonfmu FMUs' numbers bit for bit (tests/test_native_crosscheck.py)."""
     return write_archive(with_parameters(SYSTEMS[name], overrides, f"{name}-{tag}"), fmu_dir, tmp_path)
 
 
@@ -119,10 +121,10 @@ def _predicted_dive_offset(surface, rate):
 
 
 @pytest.mark.parametrize("controller", ["sta", "lqi"])
-def test_the_heave_omission_leaves_the_predicted_depth_offset_in_a_steady_dive(fmu_dir, tmp_path, controller):
+def test_the_heave_omission_leaves_the_predicted_depth_offset_in_a_steady_dive(native_fmu_dir, tmp_path, controller):
     name = f"npsauv-beam-{controller}"
-    table = simulate(_variant(fmu_dir, tmp_path, name, {"current": STILL, "reference": DIVE}, "dive"),
-                     stop_time=DIVE_STOP, fmus_dir=fmu_dir)
+    table = simulate(_variant(native_fmu_dir, tmp_path, name, {"current": STILL, "reference": DIVE}, "dive"),
+                     stop_time=DIVE_STOP, fmus_dir=native_fmu_dir)
     t = table["time"]
     window = (t >= DIVE_WINDOW[0]) & (t <= DIVE_WINDOW[1])
     assert np.all(np.abs(table["reference.dz_r"][window] + DIVE_RATE) < 1e-9)  # the reference dives at full rate
@@ -140,14 +142,14 @@ def test_the_heave_omission_leaves_the_predicted_depth_offset_in_a_steady_dive(f
     assert offset == pytest.approx(predicted, rel=0.15)
 
 
-def test_a_turn_rolls_the_vehicle_as_the_notes_roll_mode_predicts(fmu_dir, tmp_path):
+def test_a_turn_rolls_the_vehicle_as_the_notes_roll_mode_predicts(native_fmu_dir, tmp_path):
     level = {"depth_mode": "constant", "depth_amplitude": 0.0}
-    turn = simulate(_variant(fmu_dir, tmp_path, "npsauv-beam-ude", {"current": STILL, "reference": level}, "turn"),
-                    stop_time=60.0, fmus_dir=fmu_dir)
-    straight = simulate(_variant(fmu_dir, tmp_path, "npsauv-beam-ude",
+    turn = simulate(_variant(native_fmu_dir, tmp_path, "npsauv-beam-ude", {"current": STILL, "reference": level},
+                             "turn"), stop_time=60.0, fmus_dir=native_fmu_dir)
+    straight = simulate(_variant(native_fmu_dir, tmp_path, "npsauv-beam-ude",
                                  {"current": STILL, "reference": level | {"heading_mode": "constant",
                                                                           "heading_amplitude": 0.0}}, "straight"),
-                        stop_time=10.0, fmus_dir=fmu_dir)
+                        stop_time=10.0, fmus_dir=native_fmu_dir)
     # straight and level: the rudder stays at rounding (1e-24 rad) and so does the roll
     assert np.max(np.abs(straight["plant.delta_r_applied"])) < 1e-15 and np.max(np.abs(straight["plant.phi"])) < 1e-15
     t, h = turn["time"], turn["time"][1] - turn["time"][0]
