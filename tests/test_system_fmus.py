@@ -19,6 +19,7 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 from fmpy.validation import validate_fmu
 
+from auv_cosim.build.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
 from tests.fmu_host import ERROR, FmuHost
@@ -50,12 +51,15 @@ def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmu_dir):
     assert _same(ours, theirs) == []
 
 
-def test_a_whole_run_with_a_coarser_output_interval(fmu_dir, system_fmu_dir):
+def test_a_whole_run_with_a_coarser_output_interval(native_fmu_dir, tmp_path):
     """auv-fast2-sta over its whole horizon; fmpy's default output interval (the DefaultExperiment step
-    doubled until there are at most 1000 rows) makes every doStep run many inner steps."""
-    ours = simulate(fmu_dir / "auv-fast2-sta.ssp")
-    theirs = fmpy.simulate_fmu(str(system_fmu_dir / "auv-fast2-sta.fmu"))
-    stride = round((theirs["time"][1] - theirs["time"][0]) / _config(system_fmu_dir / "auv-fast2-sta.fmu")["step_size"])
+    doubled until there are at most 1000 rows) makes every doStep run many inner steps. The system FMU of the
+    native system (the system FMU's stepping is the same whatever its inner FMUs; the native ones give the
+    pythonfmu FMUs' numbers bit for bit, tests/test_native_crosscheck.py)."""
+    (path,) = build_system_fmus(native_fmu_dir, ["auv-fast2-sta"], destination=tmp_path)
+    ours = simulate(native_fmu_dir / "auv-fast2-sta.ssp")
+    theirs = fmpy.simulate_fmu(str(path))
+    stride = round((theirs["time"][1] - theirs["time"][0]) / _config(path)["step_size"])
     # 100 s at 1e-3 s: 100000 steps, 781 outputs every 128 steps, then one of 32 steps to the stop time
     assert stride == 128 and len(theirs) == 783 and theirs["time"][-1] == 100.0
     assert _same(ours[::stride], theirs[:-1]) == []
