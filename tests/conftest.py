@@ -5,9 +5,11 @@ import tempfile
 
 import pytest
 
+from auv_cosim import cli
 from auv_cosim.build.fmus import build_all
 from auv_cosim.build.system_fmus import build_system_fmus
 from auv_cosim.ssp.writer import write_archives
+from auv_cosim.study import report
 from tests.native_support import native_folder
 from tests.shared_builds import built_once, session_folder
 
@@ -47,3 +49,20 @@ def system_fmu_dir(fmu_dir, tmp_path_factory):
     """A folder holding <system>.fmu, the system FMU, for every system archive of fmu_dir."""
     return built_once(session_folder(tmp_path_factory) / "system_fmus",
                       lambda folder: build_system_fmus(fmu_dir, destination=folder))
+
+
+def _write_quick_report(folder, fmu_dir):
+    readme = folder / "README.md"
+    readme.write_text("# Project\n\n" + report.README_BEGIN + "\n" + report.README_END + "\n")
+    code = cli.main(["report", "--quick", "--native", "--out", str(folder / "docs" / "report"), "--fmus", str(fmu_dir),
+                     "--jobs", "2", "--readme", str(readme)])
+    assert code == 0, f"auv-cosim report --quick exited {code}"
+
+
+@pytest.fixture(scope="session")
+def quick_report(fmu_dir, native_fmu_dir, tmp_path_factory):
+    """A folder holding README.md (with empty report markers) and docs/report/, as `auv-cosim report --quick
+    --native --readme README.md` writes them: once per session for the tests of every section. On the native
+    FMUs, which give the pythonfmu FMUs' numbers bit for bit (tests/test_native_crosscheck.py)."""
+    return built_once(session_folder(tmp_path_factory) / "quick_report",
+                      lambda folder: _write_quick_report(folder, fmu_dir))

@@ -31,11 +31,13 @@ from auv_cosim.study.report.run import AUV_OUTPUTS
 STEP, STOP = 1e-4, 40.0
 
 
+# The report's runs here are on the native FMUs (auv-cosim report --native), which give the pythonfmu FMUs' numbers
+# bit for bit (tests/test_native_crosscheck.py): these tests are about the report and the controllers, not pythonfmu.
 @pytest.fixture(scope="module")
-def benchmark(fmu_dir):
+def benchmark(native_fmu_dir):
     runs = [Run("benchmark", scenario, controller, "default", STEP, STOP)
             for scenario in ("slow", "fast") for controller in ("signdo", "ude", "sta")]
-    outcomes = report.run_all(runs, fmu_dir, jobs=2, progress=False)
+    outcomes = report.run_all(runs, native_fmu_dir, jobs=2, progress=False)
     by_run = {o["run"]: o for o in outcomes}
     for run, outcome in by_run.items():
         assert outcome["status"] == "ok", (run.key, outcome["status"])
@@ -61,13 +63,13 @@ def test_signdo_chatters_ten_times_more_than_the_others(benchmark, smooth):
     assert rough == pytest.approx(2.0, rel=0.2)
 
 
-def test_benchmark_reduction_matches_a_direct_metric(fmu_dir):
+def test_benchmark_reduction_matches_a_direct_metric(native_fmu_dir):
     """The report's reduction of a run equals auv_cosim.study.metrics applied to the master's table."""
     from auv_cosim.master import simulate
 
     run = Run("benchmark", "fast", "ude", "default", 1e-3, 8.0)
-    outcome = report.execute(run, str(fmu_dir / f"{run.system}.ssp"), str(fmu_dir))
-    table = simulate(fmu_dir / f"{run.system}.ssp", stop_time=8.0, step=1e-3, fmus_dir=fmu_dir)
+    outcome = report.execute(run, str(native_fmu_dir / f"{run.system}.ssp"), str(native_fmu_dir))
+    table = simulate(native_fmu_dir / f"{run.system}.ssp", stop_time=8.0, step=1e-3, fmus_dir=native_fmu_dir)
     t = table["time"]
     expected = metrics.last_quarter_max(t, table["plant.x1"], table["plant.x2"], table["plant.x3"])
     assert outcome["rows"][0]["last_quarter_max"] == expected
@@ -150,17 +152,17 @@ def test_tracking_rules_judge_the_plain_tracking_error():
     assert math.isnan(missing.value) and not missing.passed
 
 
-def test_nominal_planes_track_precisely_through_the_report(fmu_dir, tmp_path):
+def test_nominal_planes_track_precisely_through_the_report(native_fmu_dir, tmp_path):
     """No current, no uncertainty: the references are trajectories of the nominal planes, so after the start-up
     transient psi - psi_r and z - z_r vanish (the old heading reference with v_r = 0 left 0.03 rad), and the report's
     reduction of the run is metrics.tracking of the master's table."""
     from auv_cosim.master import simulate
 
     run = Run("auv", "slow", "sta", "nominal", 1e-3, 30.0)
-    archive = report.write_variant_archive(run, fmu_dir, tmp_path)
-    outcome = report.execute(run, str(archive), str(fmu_dir))
+    archive = report.write_variant_archive(run, native_fmu_dir, tmp_path)
+    outcome = report.execute(run, str(archive), str(native_fmu_dir))
     assert outcome["status"] == "ok"
-    table = simulate(archive, stop_time=30.0, step=1e-3, fmus_dir=fmu_dir)
+    table = simulate(archive, stop_time=30.0, step=1e-3, fmus_dir=native_fmu_dir)
     t = table["time"]
     for plane, output, reference in (("steering", "plant.psi", "reference.psi_r"), ("diving", "plant.z", "reference.z_r")):
         assert metrics.tracking(t, table[output], table[reference], 20.0)["max"] < 1e-3, plane
@@ -246,12 +248,10 @@ def _results_from_csv(rows):
     return report.Results(report.QUICK, list(outcomes.values()))
 
 
-def test_quick_report_writes_every_file(fmu_dir, tmp_path):
-    out = tmp_path / "docs" / "report"
-    readme = tmp_path / "README.md"
-    readme.write_text("# Project\n\n" + report.README_BEGIN + "\n" + report.README_END + "\n")
-    assert cli.main(["report", "--quick", "--out", str(out), "--fmus", str(fmu_dir), "--jobs", "2",
-                     "--readme", str(readme)]) == 0
+def test_quick_report_writes_every_file(quick_report):
+    """auv-cosim report --quick (the session's, tests/conftest.py) wrote every figure, the CSV, the report and the
+    README's section."""
+    out, readme = quick_report / "docs" / "report", quick_report / "README.md"
     import matplotlib.image
 
     figures = sorted(p.name for p in out.glob("*.png"))

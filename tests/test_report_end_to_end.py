@@ -28,11 +28,12 @@ BAND = 0.02  # the documented settling band, 2 % of the step
 
 
 @pytest.fixture(scope="module")
-def runs(fmu_dir):
-    """(the report's Results of RUNS, {run: the master's table of the same run})."""
+def runs(native_fmu_dir):
+    """(the report's Results of RUNS, {run: the master's table of the same run}), both on the native FMUs (the
+    pythonfmu FMUs' numbers bit for bit, tests/test_native_crosscheck.py)."""
     assert (QUICK.auv_stop, QUICK.auv_step) == (STOP, STEP)
-    outcomes = run_all(RUNS, fmu_dir, jobs=2, progress=False)
-    tables = {run: simulate(fmu_dir / f"{run.system}.ssp", stop_time=STOP, step=STEP, fmus_dir=fmu_dir,
+    outcomes = run_all(RUNS, native_fmu_dir, jobs=2, progress=False)
+    tables = {run: simulate(native_fmu_dir / f"{run.system}.ssp", stop_time=STOP, step=STEP, fmus_dir=native_fmu_dir,
                             outputs=AUV_OUTPUTS) for run in RUNS}
     return Results(QUICK, outcomes), tables
 

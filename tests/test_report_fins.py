@@ -6,7 +6,6 @@ import re
 import numpy as np
 import pytest
 
-from auv_cosim import cli
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.study import report
 from auv_cosim.study.report import fins
@@ -115,9 +114,9 @@ def test_the_claims_fail_when_sta_loses():
     assert all(verdicts[name] == "does not hold" for name in ("fins-accuracy", "fins-smooth", "fins-estimates"))
 
 
-def test_the_quick_report_writes_the_section(fmu_dir, tmp_path):
-    out = tmp_path / "report"
-    assert cli.main(["report", "--quick", "--out", str(out), "--fmus", str(fmu_dir), "--jobs", "2"]) == 0
+def test_the_quick_report_writes_the_section(quick_report):
+    """In the session's auv-cosim report --quick (tests/conftest.py)."""
+    out = quick_report / "docs" / "report"
     text = (out / "report.md").read_text()
     section = text.split("## On a vehicle with real fins")[1].split("\n## ")[0]
     with open(out / fins.FOLDER / "fins-metrics.csv") as handle:

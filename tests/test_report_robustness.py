@@ -61,8 +61,8 @@ def _read(path):
         return list(csv.DictReader(handle))
 
 
-def test_small_sweep_draws_within_bounds_and_its_section_agrees_with_its_csv(fmu_dir, tmp_path):
-    study = robustness.run_robustness(QUICK, fmu_dir, jobs=2, runs=2, stop_time=12.0)
+def test_small_sweep_draws_within_bounds_and_its_section_agrees_with_its_csv(native_fmu_dir, tmp_path):
+    study = robustness.run_robustness(QUICK, native_fmu_dir, jobs=2, runs=2, stop_time=12.0)  # native: same numbers
     path = robustness.write_robustness_csv(study, tmp_path)
     text = "\n".join(robustness.robustness_section(study, "quick"))
     rows = _read(path)
