@@ -24,7 +24,7 @@ from pythonfmu import FmuBuilder
 
 from auv_cosim.vehicle import paper_gains as paper
 from auv_cosim.plant_fmu.third_order_plant import model as third_order
-from auv_cosim.plant_fmu.reference.model import model as reference
+from auv_cosim.plant_fmu.reference import model as reference
 from auv_cosim.importers import drivers as importers
 from auv_cosim.master import simulate
 from auv_cosim.ssp.scenarios import OBSERVER_PARAMETERS, plane_parameters
