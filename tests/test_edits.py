@@ -53,10 +53,10 @@ def test_a_controller_with_other_names_runs_through_map(sta, user_fmus):
     assert np.array_equal(table["diving.u"], original["diving.u"])
 
 
-def test_a_command_in_degrees_is_converted_to_the_plants_radians(sta, user_fmus):
+def test_a_command_in_degrees_is_converted_to_the_plants_radians(sta, user_fmus, tmp_path):
     """HeadingPDeg commands the same physical rudder angle in deg: converted through the FMU's BaseUnit, the
     plant moves as under HeadingP in rad (to rounding)."""
-    degrees = edit_system(sta, Edits(replace={"steering": user_fmus["degrees"]}), sta.parent / "deg-test.ssp")
+    degrees = edit_system(sta, Edits(replace={"steering": user_fmus["degrees"]}), tmp_path / "deg-test.ssp")
     assert any("'deg' converted to the system's 'rad'" in note for note in degrees.notes)
     in_degrees = simulate(degrees.path, stop_time=STOP)
     with warnings.catch_warnings():

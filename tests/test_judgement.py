@@ -313,7 +313,8 @@ def test_reference_amplitudes_are_each_signals_own(monkeypatch):
     assert plan.reference_amplitudes() == {"diving": 3.0, "steering": 0.7}
     system = SYSTEMS["auv-slow-sta"]
     bound = with_parameters(system, {"reference": {"heading_amplitude": -0.4}}, system.name)
-    monkeypatch.setitem(plan.SYSTEMS, "auv-slow-sta", bound)  # a binding in the table wins over the default
+    table = {**SYSTEMS, "auv-slow-sta": bound}  # a binding in the table wins over the default
+    monkeypatch.setattr(run_metrics, "SYSTEMS", table)
     assert plan.reference_amplitudes() == {"diving": 3.0, "steering": 0.4}
 
 

@@ -298,7 +298,8 @@ def test_quick_report_writes_every_file(quick_report):
 
 
 def test_report_errors_are_one_line(tmp_path, capsys):
-    assert cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--fmus", str(tmp_path / "none")]) == 1
+    # built systems that are not there: bad input, exit 2 as for `run` (after the usage line)
+    assert cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--fmus", str(tmp_path / "none")]) == 2
     assert "does not exist" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit:  # a command-line error: the usage, exit code 2
         cli.main(["report", "--quick", "--out", str(tmp_path / "r"), "--jobs", "0", "--fmus", str(tmp_path)])
