@@ -1,12 +1,7 @@
-"""Linearised steering and diving planes of the NPS AUV II, eqs. (2)-(5).
+"""The AuvPlant's model: the NPS AUV II's linearised steering and diving planes, eqs. (2)-(5).
 
-Steering, x = [v r psi], rudder delta_r (eqs. 2-3):
-    [[m - Yv_dot, -Yr_dot], [-Nv_dot, Iz - Nr_dot]] [v' r']
-        = [[Yv, Yr - m u0], [Nv, Nr]] [v r] + [Y_dr, N_dr] delta_r,   psi' = r
-Diving, x = [q theta z], stern plane delta_s (eqs. 4-5, heave neglected):
-    (Iy - Mq_dot) q' = Mq q - zG W theta + M_ds delta_s,   theta' = q,
-    z' = depth_sign * u0 * theta
-depth_sign = +1 counts z positive up (the convention under which the paper's
+Their matrices (x = [v r psi] with the rudder, x = [q theta z] with the stern plane) come from
+auv_cosim.vehicle.planes. depth_sign = +1 counts z positive up (the convention under which the paper's
 S_z gives a stable sliding surface); -1 is NED depth, positive down.
 
 The plant model adds the paper's parametric uncertainty (eqs. 40, 45) by
