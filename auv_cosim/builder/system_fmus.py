@@ -148,6 +148,7 @@ def build_system_fmu(ssp_path, destination, shim, support):
         staged = temp / "fmus"
         staged.mkdir()
         unzipped = _extract(structure, staged)
+        platforms = inner_platforms(unzipped.values())
         folders = {source: f"fmus/{folder.name}" for source, folder in unzipped.items()}
         slaves = load_slaves(structure, unzipped, Log())
         if not all(s.md.coSimulation.canGetAndSetFMUstate and s.md.coSimulation.canSerializeFMUstate
@@ -171,7 +172,36 @@ def build_system_fmu(ssp_path, destination, shim, support):
         path = build_with_pythonfmu(script, Path(destination) / f"{structure.name}.fmu",
                                     [temp / library, staged, config, archive_files, support], library)
     complete_fmu(path, shim)
+    keep_platforms(path, platforms)
     return path
+
+
+def inner_platforms(folders):
+    """The platforms (binaries/<platform>/) that every extracted inner FMU has a binary for."""
+    found = [{entry.name for entry in (Path(folder) / "binaries").iterdir() if entry.is_dir()}
+             if (Path(folder) / "binaries").is_dir() else set() for folder in folders]
+    return set.intersection(*found) if found else set()
+
+
+def keep_platforms(path, platforms):
+    """Remove from the FMU at path the binaries of every platform not in platforms: an FMU declares (by its
+    binaries/<platform>/ folders) only the platforms every part of it runs on, and pythonfmu writes its own
+    win64 binary whatever the inner FMUs have."""
+    with zipfile.ZipFile(path) as archive:
+        entries = [(info, archive.read(info)) for info in archive.infolist()]
+    dropped = [info.filename for info, _ in entries if _platform_of(info.filename) not in (None, *platforms)]
+    if not dropped:
+        return
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        for info, data in entries:
+            if info.filename not in dropped:
+                archive.writestr(info, data)
+
+
+def _platform_of(name):
+    """The platform of a top-level binaries/<platform>/... entry, else None."""
+    parts = PurePosixPath(name).parts
+    return parts[1] if len(parts) > 2 and parts[0] == "binaries" else None
 
 
 def build_system_fmus(directory, systems=None, destination=None):
