@@ -57,7 +57,7 @@ static void put_i32(Writer *writer, int32_t value) { put(writer, &value, sizeof 
 
 static void put_double(Writer *writer, double value) { put(writer, &value, sizeof value); }
 
-static uint32_t crc32(const unsigned char *bytes, size_t size)
+uint32_t state_crc32(const unsigned char *bytes, size_t size)
 {
     uint32_t crc = 0xFFFFFFFFu;
     for (size_t i = 0; i < size; i++) {
@@ -112,7 +112,7 @@ SavedState *save_state(const Instance *instance)
         free(state);
         return NULL;
     }
-    put_u32(&whole, crc32(whole.bytes, whole.size));
+    put_u32(&whole, state_crc32(whole.bytes, whole.size));
     if (whole.bytes == NULL) {
         free(state);
         return NULL;
@@ -218,7 +218,7 @@ static int check_header(const unsigned char *bytes, size_t size, Reader *payload
                     reader.at + (size_t)length + 4);
     uint32_t stored;
     memcpy(&stored, bytes + size - 4, sizeof stored);
-    if (crc32(bytes, size - 4) != stored)
+    if (state_crc32(bytes, size - 4) != stored)
         return fail(message, "its CRC-32 does not match: the bytes were changed");
     payload->bytes = bytes + reader.at;
     payload->size = length;

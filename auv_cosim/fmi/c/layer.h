@@ -5,6 +5,8 @@
 #ifndef AUV_COSIM_LAYER_H
 #define AUV_COSIM_LAYER_H
 
+#include <stdint.h>
+
 #include "model.h"
 
 #if defined(__GNUC__) && !defined(_WIN32)
@@ -58,6 +60,8 @@ SavedState *save_state(const Instance *instance);
 void free_saved_state(SavedState *state);
 /* Set a saved state into the instance; on a problem, 1 with the reason, and the instance unchanged. */
 int restore_state(Instance *instance, const unsigned char *bytes, size_t size, Message *message);
+/* CRC-32 (IEEE 802.3, reflected, as zlib's crc32) of a serialised state's bytes: its last 4 bytes hold it. */
+uint32_t state_crc32(const unsigned char *bytes, size_t size);
 
 #if defined(__GNUC__) && !defined(_WIN32)
 #pragma GCC visibility pop

@@ -32,7 +32,7 @@
 #include <unistd.h>
 
 #include "fmi2Functions.h"
-#include "model.h"
+#include "layer.h" /* state_crc32: the FMU's own CRC, so a mutated state is made right as the FMU checks it */
 
 #define MAX_SEEDS 64
 #define CASE_SECONDS 2 /* a case that takes longer hangs */
@@ -249,17 +249,6 @@ static int write_seeds(const char *prefix)
     return 0;
 }
 
-static uint32_t crc32(const unsigned char *bytes, size_t size)
-{
-    uint32_t crc = 0xFFFFFFFFu;
-    for (size_t i = 0; i < size; i++) {
-        crc ^= bytes[i];
-        for (int bit = 0; bit < 8; bit++)
-            crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
-    }
-    return ~crc;
-}
-
 /* Where the payload starts (after magic, identifier and length), or 0 if the seed has no header. */
 static size_t payload_start(const Blob *blob)
 {
@@ -345,7 +334,7 @@ static Blob mutated(const Blob *seed)
         memcpy(blob.bytes + start - 4, &length, 4);
     }
     if (choice != 16 && choice != 14 && blob.size >= start + 4) { /* the CRC made right */
-        uint32_t crc = crc32(blob.bytes, blob.size - 4);
+        uint32_t crc = state_crc32(blob.bytes, blob.size - 4);
         memcpy(blob.bytes + blob.size - 4, &crc, 4);
     }
     return blob;
