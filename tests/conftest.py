@@ -44,11 +44,25 @@ def native_fmu_dir(fmu_dir):
     return native_folder(fmu_dir)
 
 
+# the systems whose pythonfmu system FMU the tests build: every kind of component FMU is inside one of them
+# (the benchmark's plant, the linear AUV, the 6-DOF vehicle, the current, the reference, every controller)
+PYTHONFMU_SYSTEM_FMUS = ("auv-fast2-mixed", "auv-fast2-sta", "auv-fast2-sta-fins", "auv-slow-signdo-fins",
+                         "benchmark-fast-sta", "npsauv-gm-ude")
+
+
 @pytest.fixture(scope="session")
 def system_fmu_dir(fmu_dir, tmp_path_factory):
-    """A folder holding <system>.fmu, the system FMU, for every system archive of fmu_dir."""
+    """A folder holding <system>.fmu, the system FMU of pythonfmu FMUs, for the systems PYTHONFMU_SYSTEM_FMUS."""
     return built_once(session_folder(tmp_path_factory) / "system_fmus",
-                      lambda folder: build_system_fmus(fmu_dir, destination=folder))
+                      lambda folder: build_system_fmus(fmu_dir, PYTHONFMU_SYSTEM_FMUS, destination=folder))
+
+
+@pytest.fixture(scope="session")
+def native_system_fmu_dir(native_fmu_dir, tmp_path_factory):
+    """A folder holding <system>.fmu, the system FMU of native FMUs, for every native system of native_fmu_dir:
+    the system FMU steps and wires its inner FMUs the same way whatever they are, at a fraction of the cost."""
+    return built_once(session_folder(tmp_path_factory) / "native_system_fmus",
+                      lambda folder: build_system_fmus(native_fmu_dir, destination=folder))
 
 
 def _write_quick_report(folder, fmu_dir):

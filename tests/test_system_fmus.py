@@ -22,6 +22,7 @@ from fmpy.validation import validate_fmu
 from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
+from tests.conftest import PYTHONFMU_SYSTEM_FMUS
 from tests.fmu_host import ERROR, FmuHost
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,15 +41,24 @@ def _same(ours, theirs, rows=slice(None)):
     return [name for name in ours.dtype.names if not np.array_equal(ours[name][rows], theirs[name])]
 
 
-@pytest.mark.parametrize("system", SYSTEMS)
-def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmu_dir):
-    path = system_fmu_dir / f"{system}.fmu"
+def _fmpy_gives_the_masters_numbers(folder, system_folder, system):
+    path = system_folder / f"{system}.fmu"
     h = _config(path)["step_size"]
     stop = SHORT_STEPS * h
-    ours = simulate(fmu_dir / f"{system}.ssp", stop_time=stop)
+    ours = simulate(folder / f"{system}.ssp", stop_time=stop)
     theirs = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=h)
     assert len(theirs) == len(ours) == SHORT_STEPS + 1
     assert _same(ours, theirs) == []
+
+
+@pytest.mark.parametrize("system", PYTHONFMU_SYSTEM_FMUS)
+def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmu_dir):
+    _fmpy_gives_the_masters_numbers(fmu_dir, system_fmu_dir, system)
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_fmpy_runs_every_native_systems_fmu_bit_for_bit(system, native_fmu_dir, native_system_fmu_dir):
+    _fmpy_gives_the_masters_numbers(native_fmu_dir, native_system_fmu_dir, system)
 
 
 def test_a_whole_run_with_a_coarser_output_interval(native_fmu_dir, tmp_path):
@@ -103,12 +113,12 @@ def test_a_bound_parameter_changes_the_run_as_the_master_does(fmu_dir, system_fm
     assert not np.array_equal(default["plant.psi"], theirs["plant.psi"])
 
 
-def test_model_description(fmu_dir, system_fmu_dir):
+def test_model_description(fmu_dir, system_fmu_dir, native_system_fmu_dir):
     """validate_fmu is clean; the DefaultExperiment is the system's; the outputs are the CSV's columns, the
     parameters the SSD's bindings at their bound values."""
-    for system in SYSTEMS:
-        path = system_fmu_dir / f"{system}.fmu"
-        assert validate_fmu(str(path)) == [], system
+    for path in [system_fmu_dir / f"{system}.fmu" for system in PYTHONFMU_SYSTEM_FMUS] + \
+            [native_system_fmu_dir / f"{system}.fmu" for system in SYSTEMS]:
+        assert validate_fmu(str(path)) == [], path
     path = system_fmu_dir / "auv-fast2-sta.fmu"
     md = fmpy.read_model_description(str(path))
     experiment = md.defaultExperiment

@@ -117,11 +117,11 @@ def _complete_model_description(xml_bytes):
 GUID_RESOURCE = "auv_cosim_guid"  # resources/<this>: the GUID the FMU was built with, which the shim checks
 
 
-def complete_fmu(fmu_path, shim):
+def complete_fmu(fmu_path, shim, keep=lambda name: True):
     """Rewrite a pythonfmu FMU archive with units, the status shim as its Linux binary, the licences
     (auv_cosim.builder.licenses), and its GUID as the resource GUID_RESOURCE, against which the shim checks the
     GUID fmi2Instantiate is given (pythonfmu checks none; FMI 2.0, fmi2Instantiate: the FMU checks that its
-    modelDescription.xml belongs to its binary)."""
+    modelDescription.xml belongs to its binary); the entries whose name keep refuses are left out."""
     with zipfile.ZipFile(fmu_path) as archive:
         entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
         description = ET.fromstring(archive.read("modelDescription.xml"))
@@ -130,6 +130,8 @@ def complete_fmu(fmu_path, shim):
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr(f"resources/{GUID_RESOURCE}", description.get("guid"))
         for info, data in entries:
+            if not keep(info.filename):
+                continue
             if info.filename == "modelDescription.xml":
                 data = _complete_model_description(data)
             if info.filename == linux_binary:

@@ -171,8 +171,7 @@ def build_system_fmu(ssp_path, destination, shim, support):
                           f'    """The system {structure.name}; everything else comes from resources/system.json."""\n')
         path = build_with_pythonfmu(script, Path(destination) / f"{structure.name}.fmu",
                                     [temp / library, staged, config, archive_files, support], library)
-    complete_fmu(path, shim)
-    keep_platforms(path, platforms)
+    complete_fmu(path, shim, keep=lambda name: _platform_of(name) in (None, *platforms))
     return path
 
 
@@ -183,23 +182,10 @@ def inner_platforms(folders):
     return set.intersection(*found) if found else set()
 
 
-def keep_platforms(path, platforms):
-    """Remove from the FMU at path the binaries of every platform not in platforms: an FMU declares (by its
-    binaries/<platform>/ folders) only the platforms every part of it runs on, and pythonfmu writes its own
-    win64 binary whatever the inner FMUs have."""
-    with zipfile.ZipFile(path) as archive:
-        entries = [(info, archive.read(info)) for info in archive.infolist()]
-    dropped = [info.filename for info, _ in entries if _platform_of(info.filename) not in (None, *platforms)]
-    if not dropped:
-        return
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
-        for info, data in entries:
-            if info.filename not in dropped:
-                archive.writestr(info, data)
-
-
 def _platform_of(name):
-    """The platform of a top-level binaries/<platform>/... entry, else None."""
+    """The platform of a top-level binaries/<platform>/... entry, else None: a system FMU declares (by its
+    binaries/<platform>/ folders) only the platforms every inner FMU runs on, whatever pythonfmu writes (its own
+    win64 binary too)."""
     parts = PurePosixPath(name).parts
     return parts[1] if len(parts) > 2 and parts[0] == "binaries" else None
 
