@@ -8,7 +8,8 @@ as a one-slave execution whose inputs are set between steps by an override
 manipulator (applied when the next step commences); Ecos runs a one-model
 simulation whose inputs are set through ``set_real`` (applied before its next step).
 
-Whole .ssp archives run unchanged through ``CosimExecution.from_ssp_file`` and
+Whole .ssp archives run unchanged through ``CosimExecution.from_ssp_file`` (their OSP configuration,
+auv_cosim/ssp/osp.py, through ``CosimExecution.from_osp_config_file``) and
 ``EcosSimulation(ssp_path=...)``. Both tools use a fixed-step Jacobi scheme: every
 FMU steps from the outputs of the previous communication point. Both initialise
 alike: start values and parameters are set, all FMUs enter initialization mode,
@@ -336,40 +337,65 @@ def run_ssp_libcosim(ssp_path, stop_time, step, variables):
     communication point after a step (t = h, 2h, ..., stop_time): libcosim
     initialises inside its first step.
     """
-    from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
 
     _quiet_libcosim()
     steps = _steps(stop_time, step)
     execution = CosimExecution.from_ssp_file(str(ssp_path), step_size=step_nanoseconds(step))
+    return _libcosim_rows(execution, Path(ssp_path).name, steps, variables)
+
+
+def run_osp_libcosim(osp_path, stop_time, step, variables):
+    """Real variables '<component>.<variable>' of an OSP configuration (an OspSystemStructure.xml file, or a
+    folder holding one) run by libcosim's ``CosimExecution.from_osp_config_file``, whose BaseStepSize must be
+    step; rows as in :func:`run_ssp_libcosim`."""
+    from libcosimpy.CosimExecution import CosimExecution
+
+    _quiet_libcosim()
+    steps = _steps(stop_time, step)
+    try:
+        execution = CosimExecution.from_osp_config_file(str(osp_path))
+    except AssertionError as error:  # libcosimpy asserts on a configuration libcosim refuses
+        raise ImporterError(f"libcosim refused {Path(osp_path).name}: {error}") from None
+    return _libcosim_rows(execution, Path(osp_path).name, steps, variables)
+
+
+def run_libcosim_many(runs):
+    """[run_osp_libcosim(...) or run_ssp_libcosim(...)] of runs [(kind "osp" or "ssp", path, stop_time, step,
+    variables)]: several libcosim runs in one process (e.g. one child of run_isolated)."""
+    runners = {"osp": run_osp_libcosim, "ssp": run_ssp_libcosim}
+    return [runners[kind](path, stop_time, step, variables) for kind, path, stop_time, step, variables in runs]
+
+
+def _libcosim_rows(execution, label, steps, variables):
+    """Step a libcosim execution steps times, recording the Real variables after each step."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimObserver import CosimObserver
+
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     slaves = {info.name.decode(): info.index for info in execution.slave_infos()}
     references = {index: {v.name.decode(): v for v in execution.slave_variables(index)}
                   for index in slaves.values()}
-    wanted = []
+    per_slave = {}  # slave index -> ([reference], [field name])
     for name in variables:
         component, variable = _split(name)
         if component not in slaves:
-            raise ImporterError(f"libcosim: {Path(ssp_path).name} has no component {component!r}")
+            raise ImporterError(f"libcosim: {label} has no component {component!r}")
         description = references[slaves[component]].get(variable)
         if description is None or description.type != CosimVariableType.REAL.value:
             raise ImporterError(f"libcosim: component {component!r} has no Real variable {variable!r}")
-        wanted.append((slaves[component], description.reference))
-    per_slave = {}  # slave index -> ([reference], [field name])
-    for name, (index, reference) in zip(variables, wanted):
-        references, names = per_slave.setdefault(index, ([], []))
-        references.append(reference)
+        wanted, names = per_slave.setdefault(slaves[component], ([], []))
+        wanted.append(description.reference)
         names.append(name)
     result = _result_array(variables, steps)
     for k in range(steps):
         if not execution.step():
-            raise ImporterError(f"libcosim step {k} of {Path(ssp_path).name} failed: {_libcosim_error()}")
+            raise ImporterError(f"libcosim step {k} of {label} failed: {_libcosim_error()}")
         row = result[k]
         row["time"] = execution.status().current_time / NANOSECONDS
-        for index, (references, names) in per_slave.items():
-            for name, value in zip(names, observer.last_real_values(index, references)):
+        for index, (wanted, names) in per_slave.items():
+            for name, value in zip(names, observer.last_real_values(index, wanted)):
                 row[name] = value
     return result
 

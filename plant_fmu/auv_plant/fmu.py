@@ -87,6 +87,25 @@ FMU = FmuDescription(
     model, experiment=AUV_EXPERIMENT)
 
 
+# The ports as OSP interface-specification variable groups (auv_cosim/ssp/osp.py writes them as
+# AuvPlant_OspModelDescription.xml): each plane's states by physical quantity, the fin commands and the fin angles
+# applied as angular displacements, and the matched disturbances (in fin units) as a Generic group, the same as
+# OceanCurrent's "plane_disturbances", so a VariableGroupConnection joins the two.
+OSP_VARIABLE_GROUPS = (
+    ("Generic", "steering_state", (("LinearVelocity", "sway_velocity", ("v",)),
+                                   ("AngularVelocity", "yaw_rate", ("r",)),
+                                   ("AngularDisplacement", "heading", ("psi",)))),
+    ("Generic", "diving_state", (("AngularVelocity", "pitch_rate", ("q",)),
+                                 ("AngularDisplacement", "pitch", ("theta",)),
+                                 ("LinearDisplacement", "vertical_position", ("z",)))),
+    ("AngularDisplacement", "rudder_command", ("delta_r",)),
+    ("AngularDisplacement", "stern_plane_command", ("delta_s",)),
+    ("AngularDisplacement", "rudder_applied", ("delta_r_applied",)),
+    ("AngularDisplacement", "stern_plane_applied", ("delta_s_applied",)),
+    ("Generic", "plane_disturbances", ("d_y", "d_z")),
+)
+
+
 class AuvPlant(ModelSlave):
     """Both linearised planes with parametric uncertainty, matched currents and fin limits."""
 

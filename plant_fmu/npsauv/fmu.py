@@ -115,6 +115,27 @@ FMU = FmuDescription(
     model, experiment=AUV_EXPERIMENT)
 
 
+# The ports as OSP interface-specification variable groups (auv_cosim/ssp/osp.py writes them as
+# NpsAuv_OspModelDescription.xml): the body velocities and rates, the NED position and the Euler angles, each
+# fin's command and applied angle, the propeller's shaft speed, and the water current as a Generic group of its
+# quantities that OceanCurrent's "water_current" mirrors.
+OSP_VARIABLE_GROUPS = (
+    ("LinearVelocity", "body_velocity", ("u", "v", "w")),
+    ("AngularVelocity", "body_rates", ("p", "q", "r")),
+    ("LinearDisplacement", "position_ned", ("x", "y", "z")),
+    ("AngularDisplacement", "euler_angles", ("phi", "theta", "psi")),
+    ("LinearVelocity", "velocity_through_water", ("u_r", "v_r", "w_r")),
+    ("LinearDisplacement", "vertical_position_up", ("z_up",)),
+    *(("AngularDisplacement", f"{name}_command", (name,)) for name in FINS),
+    *(("AngularDisplacement", f"{name}_applied", (f"{name}_applied",)) for name in FINS),
+    ("ShaftSpeed", "propeller_command", ("n",)),
+    ("ShaftSpeed", "propeller_applied", ("n_applied",)),
+    ("Generic", "water_current", (("LinearVelocity", "current_speed", ("Vc",)),
+                                  ("AngularDisplacement", "current_direction", ("beta_c",)),
+                                  ("LinearVelocity", "vertical_current_speed", ("wc",)))),
+)
+
+
 class NpsAuv(ModelSlave):
     """The nonlinear 6-DOF NPS AUV II, the water-relative velocity in every hydrodynamic term."""
 

@@ -84,6 +84,18 @@ FMU = FmuDescription(
     model, experiment=AUV_EXPERIMENT)
 
 
+# The ports as OSP interface-specification variable groups (auv_cosim/ssp/osp.py writes them as
+# OceanCurrent_OspModelDescription.xml): the planes' matched disturbances (in fin units, no OSP-IS quantity) as a
+# Generic group that AuvPlant's "plane_disturbances" mirrors, and the water's velocity (speed, direction, vertical
+# speed) as a Generic group of its quantities that NpsAuv's "water_current" mirrors.
+OSP_VARIABLE_GROUPS = (
+    ("Generic", "plane_disturbances", ("d_y", "d_z")),
+    ("Generic", "water_current", (("LinearVelocity", "current_speed", ("Vc",)),
+                                  ("AngularDisplacement", "current_direction", ("beta_c",)),
+                                  ("LinearVelocity", "vertical_current_speed", ("wc",)))),
+)
+
+
 class OceanCurrent(ModelSlave):
     """d_y(t), d_z(t): a paper profile, a general sinusoid, a Gauss-Markov current, or none; Vc, beta_c, wc."""
 
