@@ -70,6 +70,7 @@ def _build(args):
     from auv_cosim.builder.fmus import build_all
     from auv_cosim.builder.native import build_native
     from auv_cosim.builder.system_fmus import build_system_fmus
+    from auv_cosim.ssp.osp import write_osp_configs
     from auv_cosim.ssp.writer import write_archives
 
     for path in build_all(args.out):
@@ -82,6 +83,9 @@ def _build(args):
         print(path)
     for path in build_system_fmus(args.out / "native"):  # each native system as one FMU too
         print(path)
+    for folder in (args.out, args.out / "native"):  # OSP's configuration beside each .ssp (ssp/osp.py)
+        for path in write_osp_configs(folder):
+            print(path)
 
 
 def _list(args):

@@ -118,15 +118,21 @@ def _checked_step(label, component, hint, base):
     return hint
 
 
+@functools.lru_cache(maxsize=256)
+def _crc32(path, size, mtime_ns):
+    """CRC-32 of a file (as its ZIP entry records it), once per file version (size and mtime in the key)."""
+    with path.open("rb") as handle:
+        return zlib.crc32(handle.read())
+
+
 def _source(archive, label, component, configuration_folder, fmu_folder):
     """The FMU file of a component beside the configuration, relative to it; the same bytes as the archive's."""
     path = Path(fmu_folder) / Path(component.source).name
     if not path.is_file():
         raise OspConfigError(f"{label}: component {component.name!r}: {path} is missing (the OSP configuration "
                              "names the FMU files beside it; build them with 'auv-cosim build')")
-    with path.open("rb") as handle:
-        crc = zlib.crc32(handle.read())
-    if crc != archive.getinfo(component.source).CRC:
+    stat = path.stat()
+    if _crc32(path.resolve(), stat.st_size, stat.st_mtime_ns) != archive.getinfo(component.source).CRC:
         raise OspConfigError(f"{label}: component {component.name!r}: {path} is not the FMU the archive holds "
                              f"({component.source}); rebuild with 'auv-cosim build'")
     return Path(os.path.relpath(path, configuration_folder)).as_posix()
@@ -199,7 +205,7 @@ def structure_document(ssp_path, configuration_folder=None, fmu_folder=None):
     hints = step_size_hints(ssp_path)
     root = etree.Element(f"{{{STRUCTURE_NAMESPACE}}}OspSystemStructure", nsmap={None: STRUCTURE_NAMESPACE},
                          version=STRUCTURE_VERSION)
-    root.append(etree.Comment(f" {system.name}: written by auv-cosim from {label} (auv_cosim/ssp/osp.py) "))
+    root.append(etree.Comment(f" {system.name}: written by auv-cosim from {label} (ssp/osp.py) "))
     for tag, value in (("StartTime", system.start_time), ("EndTime", system.stop_time),
                        ("BaseStepSize", system.step_size)):
         _element(root, tag).text = _number(value)

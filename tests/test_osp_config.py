@@ -1,4 +1,4 @@
-"""OSP's own configuration of the systems (auv_cosim/ssp/osp.py): <system>.OspSystemStructure.xml and the FMUs'
+"""OSP's own configuration of the systems (ssp/osp.py): <system>.OspSystemStructure.xml and the FMUs'
 <model>_OspModelDescription.xml, checked against the table they come from, against OSP's published schemas, and
 run by libcosim (libcosimpy's CosimExecution.from_osp_config_file) against our master.
 
@@ -245,11 +245,14 @@ def _linear(text):
 
 
 def _step_hint(value):
+    """An edit giving the controller component osp:StepSizeHint value (a number, or any text)."""
+    text_value = value if isinstance(value, str) else repr(value)
+
     def edit(text):
         head, tail = text.split('<ssd:Component name="controller"', 1)
         end = tail.index("</ssd:Component>")
         annotation = (f'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
-                      f'<osp:StepSizeHint value="{value!r}"/></ssc:Annotation></ssd:Annotations>')
+                      f'<osp:StepSizeHint value="{text_value}"/></ssc:Annotation></ssd:Annotations>')
         return head + '<ssd:Component name="controller"' + tail[:end] + annotation + tail[end:]
     return edit
 
@@ -291,9 +294,11 @@ def test_a_step_size_hint_becomes_the_simulators_step(native_fmu_dir, tmp_path):
     assert _columns_differing(theirs, ssp, names) == []
     changes = np.nonzero(np.diff(theirs["controller.u"]))[0] + 1  # rows where u took a new value
     assert len(changes) >= 4 and all(row % 8 == changes[0] % 8 for row in changes)
-    odd = _variant(native_fmu_dir / "benchmark-fast-sta.ssp", tmp_path / "odd.ssp", _step_hint(2.5 * step))
-    with pytest.raises(osp.OspConfigError, match="component 'controller': step-size hint .* no whole multiple"):
-        osp.write_structure(odd)
+    for hint, message in ((2.5 * step, "step-size hint .* no whole multiple"), (-8 * step, "step-size hint -0.0008 s is no whole multiple"),
+                          ("fast", "osp:StepSizeHint value 'fast' is not a number")):
+        odd = _variant(native_fmu_dir / "benchmark-fast-sta.ssp", tmp_path / "odd.ssp", _step_hint(hint))
+        with pytest.raises(osp.OspConfigError, match=f"component 'controller': {message}"):
+            osp.write_structure(odd)
 
 
 def test_variable_group_connections_find_the_model_descriptions(native_fmu_dir, tmp_path):

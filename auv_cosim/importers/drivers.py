@@ -9,7 +9,7 @@ manipulator (applied when the next step commences); Ecos runs a one-model
 simulation whose inputs are set through ``set_real`` (applied before its next step).
 
 Whole .ssp archives run unchanged through ``CosimExecution.from_ssp_file`` (their OSP configuration,
-auv_cosim/ssp/osp.py, through ``CosimExecution.from_osp_config_file``) and
+ssp/osp.py, through ``CosimExecution.from_osp_config_file``) and
 ``EcosSimulation(ssp_path=...)``. Both tools use a fixed-step Jacobi scheme: every
 FMU steps from the outputs of the previous communication point. Both initialise
 alike: start values and parameters are set, all FMUs enter initialization mode,

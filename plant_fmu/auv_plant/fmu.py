@@ -87,7 +87,7 @@ FMU = FmuDescription(
     model, experiment=AUV_EXPERIMENT)
 
 
-# The ports as OSP interface-specification variable groups (auv_cosim/ssp/osp.py writes them as
+# The ports as OSP interface-specification variable groups (ssp/osp.py writes them as
 # AuvPlant_OspModelDescription.xml): each plane's states by physical quantity, the fin commands and the fin angles
 # applied as angular displacements, and the matched disturbances (in fin units) as a Generic group, the same as
 # OceanCurrent's "plane_disturbances", so a VariableGroupConnection joins the two.

@@ -115,7 +115,7 @@ FMU = FmuDescription(
     model, experiment=AUV_EXPERIMENT)
 
 
-# The ports as OSP interface-specification variable groups (auv_cosim/ssp/osp.py writes them as
+# The ports as OSP interface-specification variable groups (ssp/osp.py writes them as
 # NpsAuv_OspModelDescription.xml): the body velocities and rates, the NED position and the Euler angles, each
 # fin's command and applied angle, the propeller's shaft speed, and the water current as a Generic group of its
 # quantities that OceanCurrent's "water_current" mirrors.

@@ -84,7 +84,7 @@ FMU = FmuDescription(
     model, experiment=AUV_EXPERIMENT)
 
 
-# The ports as OSP interface-specification variable groups (auv_cosim/ssp/osp.py writes them as
+# The ports as OSP interface-specification variable groups (ssp/osp.py writes them as
 # OceanCurrent_OspModelDescription.xml): the planes' matched disturbances (in fin units, no OSP-IS quantity) as a
 # Generic group that AuvPlant's "plane_disturbances" mirrors, and the water's velocity (speed, direction, vertical
 # speed) as a Generic group of its quantities that NpsAuv's "water_current" mirrors.
