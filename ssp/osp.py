@@ -9,7 +9,7 @@ says exactly what the SSD says:
   beside the configuration (``<Fmu>.fmu``, a path relative to the configuration file, checked to be the very
   FMU the archive holds) and ``stepSize`` where the component carries libcosim's step-size hint
   (``ssd:Annotations/ssc:Annotation[@type="com.opensimulationplatform"]/osp:StepSizeHint/@value``, which
-  libcosim's ssp_parser and Vico read from an SSD; a whole multiple of the base step, else refused by name).
+  libcosim's ssp_parser reads from an SSD; a whole multiple of the base step, else refused by name).
   The table gives no component its own step yet (the multi-rate issue adds it); when the SSD writer writes the
   hint, every OSP file carries it with no change here.
 - **InitialValues**: the component's parameter bindings (inline ssv:ParameterSet or .ssv, with ``prefix``, and
@@ -38,9 +38,9 @@ The model descriptions come from each FMU's folder: ``OSP_VARIABLE_GROUPS`` in i
 of the FMU, all of one causality within a group; each Variable carries its FMU unit. libcosim looks for
 ``<modelName>_OspModelDescription.xml`` beside the FMU file, then beside the configuration file.
 
-Both files are written in OSP's namespaces as the default namespace (no prefix): libcosim matches element
-names with and without namespaces (getElementsByTagName, getElementsByTagNameNS), which only an unprefixed
-name satisfies in both. They validate against the schemas in ``osp_schemas/`` (:func:`schema`).
+Both files are written in OSP's namespaces as the default namespace (no prefix): libcosim's parsers find
+elements by unprefixed tag name (getElementsByTagName, older versions and the model description) or by
+namespace and local name (getElementsByTagNameNS), and an unprefixed element in OSP's namespace satisfies both. They validate against the schemas in ``osp_schemas/`` (:func:`schema`).
 """
 import functools
 import importlib

@@ -226,6 +226,20 @@ def test_at_the_systems_own_step_libcosim_agrees_with_its_ssp_run_and_with_the_m
         assert float(np.max(np.abs(theirs[column] - ours[column]))) <= OWN_STEP_TOLERANCE * scale, column
 
 
+def test_libcosims_ecco_algorithm_refuses_these_systems(native_fmu_dir, tmp_path):
+    """Why the file says fixedStep: libcosim's other algorithm needs power bonds, which signal-flow systems lack."""
+    path = _write("benchmark-fast-sta", tmp_path, native_fmu_dir)
+    parameters = {"SafetyFactor": 0.8, "StepSize": 1e-4, "MinimumStepSize": 1e-5, "MaximumStepSize": 1e-3,
+                  "MinimumChangeRate": 0.2, "MaximumChangeRate": 1.5, "ProportionalGain": 0.2, "IntegralGain": 0.15,
+                  "RelativeTolerance": 1e-6, "AbsoluteTolerance": 1e-6}
+    ecco = "<EccoConfiguration>" + "".join(f"<{k}>{v!r}</{k}>" for k, v in parameters.items()) + "</EccoConfiguration>"
+    text = path.read_text().replace("<Algorithm>fixedStep</Algorithm>", "<Algorithm>ecco</Algorithm>")
+    path.write_text(text.replace("</Connections>", "</Connections>" + ecco))
+    assert osp.schema("structure").validate(etree.parse(str(path)))
+    with pytest.raises(drivers.ImporterError, match="No power bonds were found"):
+        drivers.run_isolated(drivers.run_osp_libcosim, str(path), 1e-3, 1e-4, ["plant.x1"])
+
+
 # -- what the table does not have yet: a linear map on a connection, a component's own step -------------------------
 def _variant(ssp_path, target, edit):
     """A copy of an archive whose SystemStructure.ssd is edit(ssd text)."""
