@@ -69,6 +69,7 @@ def _scheduler(address):
 def _build(args):
     from auv_cosim.builder.fmus import build_all
     from auv_cosim.builder.native import build_native
+    from auv_cosim.builder.native_system_fmus import NATIVE_SYSTEM_FOLDER, build_native_system_fmus
     from auv_cosim.builder.system_fmus import build_system_fmus
     from auv_cosim.ssp.writer import write_archives
 
@@ -80,7 +81,11 @@ def _build(args):
         print(path)
     for path in build_native(args.out / "native", args.out):  # the native FMUs and their systems
         print(path)
-    for path in build_system_fmus(args.out / "native"):  # each native system as one FMU too
+    native_systems = build_system_fmus(args.out / "native")  # each native system as one FMU too
+    for path in native_systems:
+        print(path)
+    for path in build_native_system_fmus(args.out / "native", args.out / NATIVE_SYSTEM_FOLDER,
+                                         [path.stem for path in native_systems]):  # ... and in C, no Python inside
         print(path)
 
 
@@ -380,8 +385,8 @@ def _design_parser(commands):
 def parser():
     main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
     commands = main.add_subparsers(dest="command", required=True)
-    build = commands.add_parser("build", help="build every FMU, every .ssp archive, each system as one FMU, and the native FMUs and their "
-                                "systems (<out>/native)")
+    build = commands.add_parser("build", help="build every FMU, every .ssp archive, each system as one FMU, the native FMUs and their "
+                                "systems (<out>/native), and each native system as one FMU in C (<out>/native-system)")
     build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     build.set_defaults(handler=_build)
     listing = commands.add_parser("list", help="list the systems with a one-line description")

@@ -35,6 +35,7 @@ from auv_cosim.builder.native import build_description, compiler
 from auv_cosim.fmi import calling_sequence
 from auv_cosim.system_fmu.slave import CONFIG
 
+NATIVE_SYSTEM_FOLDER = "native-system"  # <fmus>/native-system/<system>.fmu, beside <fmus>/native/
 GENERATION_TOOL = "auv-cosim native system FMU (C99)"
 GUID_NAMESPACE = uuid.UUID("8b0f3c1e-2d4a-5e6f-9a7b-1c2d3e4f5a6b")  # uuid5 of the FMU's files
 PLATFORM = "linux64"

@@ -1,0 +1,272 @@
+"""The native system FMU (auv_cosim/builder/native_system_fmus.py, auv_cosim/system_fmu/c/system_fmu.c): a whole
+system as one FMU in C, no Python inside.
+
+Two independent references: the project's master on the native .ssp (auv_cosim.master.simulate, what `auv-cosim
+run --native` writes), which reads the SSD itself and steps the FMUs through fmpy, for the numbers; and the
+pythonfmu system FMU of the same native system (auv_cosim/system_fmu/slave.py), for the variables and the
+messages. A handful of systems here (one per kind of plant and controller mix); every system in
+scripts/check_native_system_fmus.py.
+"""
+import os
+import struct
+import subprocess
+import time
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from auv_cosim.builder.native_system_fmus import build_native_system_fmus
+from auv_cosim.builder.system_fmus import build_system_fmus
+from auv_cosim.master import simulate
+from auv_cosim.master.session import Session
+from tests.fmu_host import ERROR, FmuHost
+from tests.native_support import Driven
+from tests.shared_builds import built_once, session_folder
+
+ROOT = Path(__file__).resolve().parent.parent
+C_HOST_SOURCE = ROOT / "tests" / "c_host" / "fmi2_host.c"
+SYSTEMS = ("benchmark-fast-sta", "auv-fast2-sta-fins", "auv-fast2-mixed", "npsauv-gm-ude")
+SHORT_STEPS = 120  # the horizon of the comparisons, in system steps
+
+
+@pytest.fixture(scope="session")
+def both(native_fmu_dir, tmp_path_factory):
+    """(folder of the pythonfmu system FMUs, folder of the native system FMUs) of SYSTEMS, built once."""
+    base = session_folder(tmp_path_factory)
+    python = built_once(base / "native_inner_system_fmus",
+                        lambda folder: build_system_fmus(native_fmu_dir, SYSTEMS, folder))
+    native = built_once(base / "native_system_fmus",
+                        lambda folder: build_native_system_fmus(python, folder, SYSTEMS))
+    return python, native
+
+
+def _h(path):
+    return float(fmpy.read_model_description(str(path)).defaultExperiment.stepSize)
+
+
+def _different(ours, theirs, columns=None):
+    """The columns (default: all, time included) that are not bit-identical."""
+    assert theirs.dtype.names == ours.dtype.names
+    return [name for name in columns or ours.dtype.names if not np.array_equal(ours[name], theirs[name])]
+
+
+# -- the numbers ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_fmpy_gives_the_native_runs_numbers_bit_for_bit(system, native_fmu_dir, both):
+    path = both[1] / f"{system}.fmu"
+    h = _h(path)
+    ours = simulate(native_fmu_dir / f"{system}.ssp", stop_time=SHORT_STEPS * h)
+    theirs = fmpy.simulate_fmu(str(path), stop_time=SHORT_STEPS * h, output_interval=h)
+    assert len(theirs) == len(ours) == SHORT_STEPS + 1
+    assert _different(ours, theirs) == []
+
+
+def test_jacobi_and_a_bound_parameter_and_many_inner_steps_per_dostep(native_fmu_dir, both):
+    """coupling and a bound parameter set as start values; a communication step of 7 system steps (one doStep
+    runs 7 inner steps): the rows at every 7th step, past the FMU's buffer of 1024 rows."""
+    path, h = both[1] / "auv-fast2-sta-fins.fmu", 1e-3
+    stop = 1400 * h
+    with Session(native_fmu_dir / "auv-fast2-sta-fins.ssp") as session:
+        ours = session.run([("plant", "uncertainty", 0.1)], stop_time=stop, coupling="jacobi")
+        default = session.run([], stop_time=stop)
+    theirs = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=7 * h,
+                               start_values={"coupling": "jacobi", "plant.uncertainty": 0.1})
+    assert len(theirs) == 201
+    columns = [name for name in ours.dtype.names if name != "time"]  # fmpy adds up its own time
+    assert _different(ours[::7], theirs, columns) == []
+    assert not np.array_equal(default["plant.psi"][::7], theirs["plant.psi"])  # both choices matter
+
+
+# -- what the FMU is ---------------------------------------------------------------------------------------------
+def _variables(path):
+    md = fmpy.read_model_description(str(path))
+    return [(v.name, v.valueReference, v.causality, v.variability, v.initial, v.type, v.unit, v.description,
+             v.start) for v in md.modelVariables], md
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_the_pythonfmu_system_fmus_variables_and_experiment_and_validation_clean(system, both):
+    python, native = (folder / f"{system}.fmu" for folder in both)
+    (theirs, their_md), (ours, md) = _variables(python), _variables(native)
+    assert ours == theirs
+    assert (md.defaultExperiment.startTime, md.defaultExperiment.stopTime, md.defaultExperiment.stepSize) == \
+        (their_md.defaultExperiment.startTime, their_md.defaultExperiment.stopTime, their_md.defaultExperiment.stepSize)
+    assert md.coSimulation.modelIdentifier == their_md.coSimulation.modelIdentifier
+    assert md.guid != their_md.guid and md.coSimulation.canSerializeFMUstate
+    assert validate_fmu(str(native)) == []
+    with zipfile.ZipFile(native) as archive:
+        names = archive.namelist()
+    assert {name.split("/")[1] for name in names if name.startswith("binaries/")} == {"linux64"}
+    assert not [name for name in names if "pythonfmu" in name.lower() or name.endswith(".py")]
+    assert "sources/master_loop.c" in names and "sources/system_table.c" in names
+
+
+def test_the_binary_needs_the_c_library_and_libm_only(both, tmp_path):
+    with zipfile.ZipFile(both[1] / "benchmark-fast-sta.fmu") as archive:
+        binary = tmp_path / "system.so"
+        binary.write_bytes(archive.read("binaries/linux64/BenchmarkFastStaSystem.so"))
+    dynamic = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True, check=True).stdout
+    needed = {line.split("[")[1].rstrip("]") for line in dynamic.splitlines() if "(NEEDED)" in line}
+    assert needed <= {"libc.so.6", "libm.so.6", "libdl.so.2"} and "libc.so.6" in needed
+
+
+def test_a_plain_c_host_runs_it_with_no_libpython_in_its_process(native_fmu_dir, both, tmp_path):
+    """tests/c_host/fmi2_host.c in an environment without Python (no PYTHONHOME, no LD_PRELOAD): the dynamic
+    loader loads the system FMU's binary and its inner FMUs' and nothing of Python; the master's numbers."""
+    host = tmp_path / "fmi2_host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    build = subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(headers), "-o", str(host), str(C_HOST_SOURCE),
+                            "-ldl"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    path, h = both[1] / "auv-fast2-mixed.fmu", 1e-3
+    md = fmpy.read_model_description(str(path))
+    unzipped = fmpy.extract(str(path), unzipdir=str(tmp_path / "unzipped"))
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    inputs = tmp_path / "inputs.txt"
+    inputs.write_text("".join(f"{k * h!r}\n" for k in range(SHORT_STEPS)))
+    command = [str(host), "-d", unzipped, "-m", md.coSimulation.modelIdentifier, "-g", md.guid, "-h", repr(h),
+               "-f", str(inputs), "-o", ",".join(str(v.valueReference) for v in outputs)]
+    environment = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "LD_DEBUG": "libs"}
+    run = subprocess.run(command, capture_output=True, text=True, env=environment, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    loaded = {line.split("calling init:")[1].strip() for line in run.stderr.splitlines() if "calling init:" in line}
+    assert any(library.endswith("AuvFast2MixedSystem.so") for library in loaded), loaded
+    assert any(library.endswith("AuvPlant.so") for library in loaded), loaded
+    assert not [library for library in loaded if "python" in library.lower()], loaded
+    ours = simulate(native_fmu_dir / "auv-fast2-mixed.ssp", stop_time=SHORT_STEPS * h)
+    # each row: the host's time (its own t + h), then the outputs
+    table = [[float(v) for v in line.split()[1:]] for line in run.stdout.splitlines() if line.strip()]
+    expected = [[ours[v.name][k] for v in outputs] for k in range(SHORT_STEPS + 1)]
+    assert [struct.pack(f"{len(r)}d", *r) for r in table] == [struct.pack(f"{len(r)}d", *r) for r in expected]
+
+
+@pytest.mark.parametrize("tool", ["libcosim", "ecos"])
+def test_libcosim_and_ecos_give_the_same_numbers(tool, native_fmu_dir, both):
+    from auv_cosim.importers import drivers as importers
+
+    h, system = 1e-4, "benchmark-fast-sta"
+    ours = simulate(native_fmu_dir / f"{system}.ssp", stop_time=SHORT_STEPS * h)
+    names = list(ours.dtype.names[1:])
+    rows = (np.arange(SHORT_STEPS) * h)[:, None]
+    theirs = importers.run_isolated(importers.run_fmu, tool, str(both[1] / f"{system}.fmu"), {}, [], rows, names, h)
+    table = np.column_stack([ours[name] for name in names])
+    # libcosim initialises inside its first step: its rows start after step 1
+    assert np.array_equal(theirs, table[1:] if tool == "libcosim" else table)
+
+
+# -- the FMU state ------------------------------------------------------------------------------------------------
+def _steps(driven, first, count, h):
+    rows = []
+    for n in range(first, first + count):
+        assert driven.status("doStep", n * h, h) == 0, driven.errors()
+        rows.append(driven.outputs())
+    return rows
+
+
+def test_state_save_restore_and_serialise_continue_bit_for_bit(both):
+    path, h = both[1] / "npsauv-gm-ude.fmu", 1e-3
+    driven = Driven(path, "original")
+    fresh = Driven(path, "fresh")
+    try:
+        assert driven.initialise() == 0, driven.errors()
+        _steps(driven, 0, 150, h)
+        state = driven.fmu.getFMUstate()
+        data = driven.fmu.serializeFMUstate(state)
+        after = _steps(driven, 150, 100, h)
+        driven.fmu.setFMUstate(state)
+        assert _steps(driven, 150, 100, h) == after
+        fresh.fmu.setFMUstate(fresh.fmu.deSerializeFMUstate(data))  # a fresh instance, never initialised
+        assert _steps(fresh, 150, 100, h) == after
+        outputs = driven.outputs()
+        for position in (0, 60, len(data) // 2, len(data) - 1):  # the header, the parameters, an inner state, the sum
+            damaged = bytearray(data)
+            damaged[position] ^= 0x01
+            assert driven.status("setFMUstate", driven.fmu.deSerializeFMUstate(bytes(damaged))) == ERROR
+            assert driven.outputs() == outputs  # the refused state changed nothing
+        assert "FMU state not set" in driven.errors()[0]
+        assert driven.status("setFMUstate", driven.fmu.deSerializeFMUstate(data[:-9] + data[-8:])) == ERROR
+        driven.fmu.setFMUstate(state)  # which a good state leaves, as FMI 2.0 allows
+        assert _steps(driven, 150, 100, h) == after
+        driven.fmu.freeFMUstate(state)
+    finally:
+        driven.free()
+        fresh.free()
+
+
+def test_a_state_of_another_system_is_refused_naming_both(both):
+    ours, other = Driven(both[1] / "benchmark-fast-sta.fmu", "ours"), Driven(both[1] / "npsauv-gm-ude.fmu", "other")
+    try:
+        assert other.initialise() == 0 and ours.initialise() == 0
+        data = other.fmu.serializeFMUstate(other.fmu.getFMUstate())
+        assert ours.status("setFMUstate", ours.fmu.deSerializeFMUstate(data)) == ERROR
+        assert "it is a state of 'npsauv-gm-ude', not of the system 'benchmark-fast-sta'" in ours.errors()[0]
+    finally:
+        ours.free()
+        other.free()
+
+
+# -- errors: the pythonfmu system FMU's messages -------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def host():
+    worker = FmuHost(timeout=60.0)
+    yield worker
+    worker.close()
+
+
+def _calls(parameters=None, steps=()):
+    calls = [["instantiate"], ["setup", 0.0], ["enter"], ["set", dict(parameters or {})], ["exit"]]
+    return calls + [["step", t, h] for t, h in steps]
+
+
+def _failure(host, path, calls):
+    results = host.request(path, calls)
+    failed = [r for r in results if r["status"] >= ERROR]
+    assert failed, "expected an fmi2Error"
+    return failed[0]["call"], [message for status, message in failed[0]["log"] if status >= ERROR]
+
+
+@pytest.mark.parametrize("parameters, steps", [
+    ({"controller.K": -1.0}, ()),  # an inner FMU refuses its parameter at initialisation
+    ({"controller.S1": 1e308}, [(0.0, 1e-4), (1e-4, 1e-4)]),  # the controller's output overflows
+    ({"coupling": "parallel"}, ()),
+    ({}, [(0.0, 1.5e-4)]),  # no whole multiple of the step
+    ({}, [(0.0, -1e-4)]),
+    ({}, [(1e-4, 1e-4)]),  # not the system's time
+    ({}, [(0.0, 1e300)]),  # 1e304 inner steps: refused at once
+    ({}, [(0.0, 1e-4), (1e-4, 1e-4), (3e-4, 1e-4)]),  # the fast path, then a step from the wrong time
+])
+def test_errors_are_the_pythonfmu_system_fmus_messages(host, both, parameters, steps):
+    python, native = (folder / "benchmark-fast-sta.fmu" for folder in both)
+    theirs = _failure(host, python, _calls(parameters, steps))
+    started = time.perf_counter()
+    ours = _failure(host, native, _calls(parameters, steps))
+    assert time.perf_counter() - started < 30.0  # never a hang (the host's own timeout is 60 s)
+    assert ours == theirs
+
+
+def test_calls_out_of_sequence_and_after_an_error_are_refused_as_the_shim_does(host, both):
+    calls = [["instantiate"], ["step", 0.0, 1e-4]]
+    python, native = (folder / "benchmark-fast-sta.fmu" for folder in both)
+    assert _failure(host, native, calls) == _failure(host, python, calls)
+    calls = _calls({"controller.K": -1.0}) + [["step", 0.0, 1e-4]]
+    ours = host.request(native, calls, go_on=True)
+    theirs = host.request(python, calls, go_on=True)
+    assert [(r["status"], r["log"]) for r in ours[-2:]] == [(r["status"], r["log"]) for r in theirs[-2:]]
+    assert "(entered on:" in ours[-1]["log"][0][1]
+
+
+def test_a_step_past_the_stop_time_is_fmi2error_naming_both_times(both):
+    driven = Driven(both[1] / "benchmark-fast-sta.fmu", "stop")
+    try:
+        driven.fmu.setupExperiment(startTime=0.0, stopTime=5e-4)
+        driven.fmu.enterInitializationMode()
+        driven.fmu.exitInitializationMode()
+        assert [driven.status("doStep", n * 2e-4, 2e-4) for n in range(3)] == [0, 0, ERROR]
+        assert "by 0.0002 s ends at 0.0006" in driven.errors()[0]
+        assert "after the stop time 0.0005 s set by fmi2SetupExperiment" in driven.errors()[0]
+    finally:
+        driven.free()
