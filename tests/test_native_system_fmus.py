@@ -8,6 +8,7 @@ messages. A handful of systems here (one per kind of plant and controller mix); 
 scripts/check_native_system_fmus.py.
 """
 import os
+import shutil
 import struct
 import subprocess
 import time
@@ -270,3 +271,27 @@ def test_a_step_past_the_stop_time_is_fmi2error_naming_both_times(both):
         assert "after the stop time 0.0005 s set by fmi2SetupExperiment" in driven.errors()[0]
     finally:
         driven.free()
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake (which fmpy's source build runs) is not installed")
+def test_fmpy_rebuilds_the_binary_from_its_sources_with_the_same_numbers(native_fmu_dir, both, tmp_path):
+    """sources/ are honest: fmpy.build.build_platform_binary compiles them (CMake, -O3) into a binary that gives
+    the shipped one's numbers bit for bit."""
+    from fmpy.build import build_platform_binary
+
+    unzipped = tmp_path / "unzipped"
+    fmpy.extract(str(both[1] / "benchmark-fast-sta.fmu"), unzipdir=str(unzipped))
+    binary = unzipped / "binaries" / "linux64" / "BenchmarkFastStaSystem.so"
+    binary.unlink()
+    (tmp_path / "build").mkdir()
+    build_platform_binary(unzipped, tmp_path / "build", cmake_options={
+        "CMAKE_C_FLAGS:STRING": "-ffp-contract=off", "CMAKE_SHARED_LINKER_FLAGS:STRING": "-ldl -lm"})
+    assert binary.is_file()
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as archive:
+        for file in sorted(unzipped.rglob("*")):
+            if file.is_file():
+                archive.write(file, file.relative_to(unzipped).as_posix())
+    h = 1e-4
+    ours = simulate(native_fmu_dir / "benchmark-fast-sta.ssp", stop_time=SHORT_STEPS * h)
+    assert _different(ours, fmpy.simulate_fmu(str(rebuilt), stop_time=SHORT_STEPS * h, output_interval=h)) == []

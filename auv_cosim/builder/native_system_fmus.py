@@ -44,6 +44,7 @@ SOURCES = {"auv_cosim.system_fmu": ("c/system_fmu.c", "c/system_table.h"),
            "auv_cosim.master": ("master_loop.c",),
            "auv_cosim.fmi": ("c/values.c", "c/model.h", "c/layer.h", "c/fmi2Functions.h", "c/fmi2FunctionTypes.h",
                              "c/fmi2TypesPlatform.h")}
+COMPILED = ("system_fmu.c", "values.c")  # the translation units besides the table (system_fmu.c includes master_loop.c)
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden")
 LINK_FLAGS = ("-shared", "-Wl,--no-undefined", "-Wl,--as-needed", "-ldl", "-lm")
 CONFIG_RESOURCE = f"resources/{CONFIG}"  # the pythonfmu system FMU's table (auv_cosim.builder.system_fmus)
@@ -161,7 +162,7 @@ def compile_common(folder):
         shutil.copyfile(path, sources / name)
     (sources / "fmi2_calling_sequence.h").write_text(calling_sequence.c_header())
     objects = []
-    for name in ("system_fmu.c", "values.c"):
+    for name in COMPILED:
         output = folder / f"{Path(name).stem}.o"
         _run([compiler(), *COMPILE_FLAGS, "-I", sources, "-c", "-o", output, sources / name], name)
         objects.append(output)
@@ -219,7 +220,7 @@ def build_native_system_fmu(system_fmu, destination, common):
         _run([compiler(), *COMPILE_FLAGS, "-I", sources, "-c", "-o", table_object, table], f"{identifier}'s table")
         binary = temp / f"{identifier}.so"
         _run([compiler(), *COMPILE_FLAGS, "-o", binary, *objects, table_object, *LINK_FLAGS], f"{identifier}.so")
-        c_files = sorted([path.name for path in Path(sources).glob("*.c")] + [table.name])
+        c_files = sorted(COMPILED + (table.name,))  # master_loop.c is included by system_fmu.c
         path = Path(destination) / f"{config['system']}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as fmu:
             fmu.writestr("modelDescription.xml", model_description(description, guid, c_files))
