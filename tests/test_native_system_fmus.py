@@ -295,3 +295,34 @@ def test_fmpy_rebuilds_the_binary_from_its_sources_with_the_same_numbers(native_
     h = 1e-4
     ours = simulate(native_fmu_dir / "benchmark-fast-sta.ssp", stop_time=SHORT_STEPS * h)
     assert _different(ours, fmpy.simulate_fmu(str(rebuilt), stop_time=SHORT_STEPS * h, output_interval=h)) == []
+
+
+def test_instantiate_refuses_a_foreign_guid_and_a_resource_location_that_is_no_local_file(both, tmp_path):
+    """fmi2Instantiate returns NULL with the reason logged: another GUID (the modelDescription.xml and the binary
+    do not belong together), and a resource location that is no file: URI of this machine."""
+    import ctypes
+
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    path = both[1] / "benchmark-fast-sta.fmu"
+    md = fmpy.read_model_description(str(path))
+    unzipped = Path(fmpy.extract(str(path), unzipdir=str(tmp_path / "unzipped")))
+    library = ctypes.CDLL(str(unzipped / "binaries" / "linux64" / "BenchmarkFastStaSystem.so"))
+    library.fmi2Instantiate.restype = ctypes.c_void_p
+    library.fmi2Instantiate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p,
+                                        ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
+    messages = []
+    logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: messages.append(message.decode()))
+    callbacks = fmi2CallbackFunctions(logger=logger)
+    addLoggerProxy(ctypes.byref(callbacks))  # a C logger that formats the message, then calls ours
+    resources = (unzipped / "resources").as_uri().encode()
+    for guid, location, expected in ((b"{not-this-one}", resources, "GUID {not-this-one} is not this FMU's"),
+                                     (md.guid.encode(), b"http://example.org/resources", "is not a local file: URI")):
+        messages.clear()
+        assert library.fmi2Instantiate(b"x", 1, guid, location, ctypes.byref(callbacks), 0, 0) is None
+        assert len(messages) == 1 and expected in messages[0], messages
+    instance = library.fmi2Instantiate(b"x", 1, md.guid.encode(), resources, ctypes.byref(callbacks), 0, 0)
+    assert instance is not None  # the same call with its own GUID and location
+    library.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
+    library.fmi2FreeInstance(instance)
