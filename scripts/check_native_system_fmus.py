@@ -1,5 +1,6 @@
 """Every native system FMU against `auv-cosim run --native`: fmpy runs <fmus>/native-system/<system>.fmu and must
-give the master's numbers on <fmus>/native/<system>.ssp bit for bit, every column at every step, in both couplings.
+give the master's numbers on <fmus>/native/<system>.ssp bit for bit, every column at every step, in both couplings;
+and fmpy's validate_fmu finds nothing wrong with it.
 
     python scripts/check_native_system_fmus.py [--fmus fmus] [--steps N] [--systems NAME ...]
 
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
+from fmpy.validation import validate_fmu
 
 from auv_cosim.builder.native_system_fmus import NATIVE_SYSTEM_FOLDER
 from auv_cosim.master import simulate
@@ -42,11 +44,14 @@ def main(argv=None):
         sys.exit(f"check_native_system_fmus: no native system FMU in {folder} (run auv-cosim build first)")
     failures = 0
     for name in names:
+        problems = validate_fmu(str(folder / f"{name}.fmu"))
+        failures += bool(problems)
+        print(f"{name:28s} {'validate_fmu':12s} {'clean' if not problems else 'PROBLEMS: ' + '; '.join(problems)}")
         for coupling in COUPLINGS:
             columns = differing(folder / f"{name}.fmu", args.fmus / "native" / f"{name}.ssp", args.steps, coupling)
             failures += bool(columns)
             print(f"{name:28s} {coupling:12s} {'bit for bit' if not columns else 'DIFFERS: ' + ', '.join(columns)}")
-    print(f"{len(names)} systems x {len(COUPLINGS)} couplings, {args.steps} steps each: {failures} differ")
+    print(f"{len(names)} systems (validated, {len(COUPLINGS)} couplings, {args.steps} steps each): {failures} failures")
     return 1 if failures else 0
 
 

@@ -98,7 +98,8 @@ def test_the_pythonfmu_system_fmus_variables_and_experiment_and_validation_clean
         (their_md.defaultExperiment.startTime, their_md.defaultExperiment.stopTime, their_md.defaultExperiment.stepSize)
     assert md.coSimulation.modelIdentifier == their_md.coSimulation.modelIdentifier
     assert md.guid != their_md.guid and md.coSimulation.canSerializeFMUstate
-    assert validate_fmu(str(native)) == []
+    if system == SYSTEMS[0]:  # fmpy's validation of every system: scripts/check_native_system_fmus.py
+        assert validate_fmu(str(native)) == []
     with zipfile.ZipFile(native) as archive:
         names = archive.namelist()
     assert {name.split("/")[1] for name in names if name.startswith("binaries/")} == {"linux64"}
@@ -326,3 +327,17 @@ def test_instantiate_refuses_a_foreign_guid_and_a_resource_location_that_is_no_l
     assert instance is not None  # the same call with its own GUID and location
     library.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
     library.fmi2FreeInstance(instance)
+
+
+def test_a_bad_value_reference_among_parameters_sets_none_of_them(both):
+    driven = Driven(both[1] / "benchmark-fast-sta.fmu", "several")
+    try:
+        gain, output = driven.vr("controller.K"), driven.vr("plant.x1")
+        driven.fmu.setupExperiment(startTime=0.0)
+        driven.fmu.enterInitializationMode()  # where parameters may be read (FMI 2.0) and still set
+        start = driven.fmu.getReal([gain])
+        assert driven.status("setReal", [gain, output], [7.0, 1.0]) == ERROR
+        assert driven.errors() == [f"several: setReal: value reference {output} is not a Real parameter"]
+        assert driven.fmu.getReal([gain]) == start != [7.0]  # the good one is not set either
+    finally:
+        driven.free()
