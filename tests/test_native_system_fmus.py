@@ -11,6 +11,7 @@ import os
 import shutil
 import struct
 import subprocess
+import sys
 import time
 import zipfile
 from pathlib import Path
@@ -105,6 +106,8 @@ def test_the_pythonfmu_system_fmus_variables_and_experiment_and_validation_clean
     assert {name.split("/")[1] for name in names if name.startswith("binaries/")} == {"linux64"}
     assert not [name for name in names if "pythonfmu" in name.lower() or name.endswith(".py")]
     assert "sources/master_loop.c" in names and "sources/system_table.c" in names
+    assert {"documentation/licenses/auv-cosim-MIT.txt", "documentation/licenses/fmi2-headers-BSD-2-Clause.txt"} <= \
+        set(names)  # no pythonfmu inside: no pythonfmu licence
 
 
 def test_the_binary_needs_the_c_library_and_libm_only(both, tmp_path):
@@ -341,3 +344,67 @@ def test_a_bad_value_reference_among_parameters_sets_none_of_them(both):
         assert driven.fmu.getReal([gain]) == start != [7.0]  # the good one is not set either
     finally:
         driven.free()
+
+
+MUTATION_CHILD = r"""
+import random, struct, sys
+import fmpy
+from fmpy.fmi2 import FMU2Slave
+
+path, h, count = sys.argv[1], 1e-4, int(sys.argv[2])
+md = fmpy.read_model_description(path)
+slave = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="mutated")
+slave.instantiate()
+slave.setupExperiment(startTime=0.0)
+slave.enterInitializationMode()
+slave.exitInitializationMode()
+for n in range(50):
+    slave.doStep(n * h, h)
+outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+good = slave.serializeFMUstate(slave.getFMUstate())
+after = [slave.doStep(50 * h, h), slave.getReal(outputs)][1]
+
+
+def fnv1a(data):
+    value = 14695981039346656037
+    for byte in data:
+        value = ((value ^ byte) * 1099511628211) % 2**64
+    return value
+
+
+rng = random.Random(3)
+refused = 0
+for k in range(count):
+    body = bytearray(good[:-8])
+    kind = k % 4
+    if kind == 0:  # one byte changed anywhere
+        body[rng.randrange(len(body))] ^= 1 << rng.randrange(8)
+    elif kind == 1:  # a run of bytes replaced by 0xff (lengths and counts become huge)
+        at = rng.randrange(len(body) - 8)
+        body[at:at + 8] = b"\xff" * 8
+    elif kind == 2:  # cut short
+        del body[rng.randrange(len(body)):]
+    else:  # bytes added
+        body[rng.randrange(len(body)):rng.randrange(len(body))] = bytes(rng.randrange(256) for _ in range(9))
+    data = bytes(body) + struct.pack("=Q", fnv1a(body))  # the checksum made right: the fields are checked
+    try:
+        slave.setFMUstate(slave.deSerializeFMUstate(data))
+        slave.doStep(50 * h, h)  # a state accepted must step, or refuse the step
+    except Exception:
+        refused += 1
+    slave.setFMUstate(slave.deSerializeFMUstate(good))  # which any state leaves
+assert [slave.doStep(50 * h, h), slave.getReal(outputs)][1] == after
+print(refused)
+"""
+
+
+def test_mutated_states_with_a_right_checksum_are_refused_or_step_never_crash(both, tmp_path):
+    """400 states of the native system FMU damaged in every field (a byte changed, 8 bytes of 0xff, cut short,
+    bytes inserted), their checksum made right so that every field's own check is reached: each is refused
+    with fmi2Error or sets and steps (or refuses the step); the process never crashes and a good state then
+    continues bit for bit. In a child process, so that a crash fails the test."""
+    done = subprocess.run([sys.executable, "-c", MUTATION_CHILD, str(both[1] / "benchmark-fast-sta.fmu"), "400"],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert int(done.stdout.split()[-1]) > 200  # most damage is found (a changed Real parameter is a state too)
