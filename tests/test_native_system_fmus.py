@@ -399,12 +399,42 @@ print(refused)
 """
 
 
+def _sanitized(fmu, folder):
+    """A copy of the FMU whose binary is rebuilt from its sources/ under AddressSanitizer and
+    UndefinedBehaviorSanitizer, and the LD_PRELOAD that a Python process running it needs; (fmu, None) when gcc
+    has no sanitizer runtime here."""
+    runtimes = [subprocess.run(["gcc", f"-print-file-name={name}"], capture_output=True, text=True).stdout.strip()
+                for name in ("libasan.so", "libubsan.so")]
+    if not all(Path(runtime).is_absolute() and Path(runtime).exists() for runtime in runtimes):
+        return fmu, None
+    unzipped = Path(fmpy.extract(str(fmu), unzipdir=str(folder / "sanitized")))
+    sources = unzipped / "sources"
+    binary = next((unzipped / "binaries" / "linux64").glob("*.so"))
+    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined",
+                    "-ffp-contract=off", "-fPIC", "-shared", "-I", str(sources), "-o", str(binary),
+                    *[str(sources / name) for name in ("system_fmu.c", "values.c", "system_table.c")], "-ldl", "-lm"],
+                   check=True)
+    copy = folder / "sanitized.fmu"
+    with zipfile.ZipFile(copy, "w") as archive:
+        for file in sorted(unzipped.rglob("*")):
+            if file.is_file():
+                archive.write(file, file.relative_to(unzipped).as_posix())
+    return copy, ":".join(runtimes)
+
+
 def test_mutated_states_with_a_right_checksum_are_refused_or_step_never_crash(both, tmp_path):
     """400 states of the native system FMU damaged in every field (a byte changed, 8 bytes of 0xff, cut short,
     bytes inserted), their checksum made right so that every field's own check is reached: each is refused
     with fmi2Error or sets and steps (or refuses the step); the process never crashes and a good state then
-    continues bit for bit. In a child process, so that a crash fails the test."""
-    done = subprocess.run([sys.executable, "-c", MUTATION_CHILD, str(both[1] / "benchmark-fast-sta.fmu"), "400"],
-                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    continues bit for bit. In a child process, so that a crash fails the test; the system FMU's binary rebuilt
+    under AddressSanitizer and UndefinedBehaviorSanitizer where gcc has them, so that a read past the end of
+    the bytes or any undefined behaviour fails it too."""
+    fmu, preload = _sanitized(both[1] / "benchmark-fast-sta.fmu", tmp_path)
+    environment = dict(os.environ)
+    if preload:
+        environment.update(LD_PRELOAD=preload, ASAN_OPTIONS="detect_leaks=0:abort_on_error=1")  # Python's own leaks
+    done = subprocess.run([sys.executable, "-c", MUTATION_CHILD, str(fmu), "400"], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path, env=environment)
     assert done.returncode == 0, done.stderr[-3000:]
+    assert "Sanitizer" not in done.stderr
     assert int(done.stdout.split()[-1]) > 200  # most damage is found (a changed Real parameter is a state too)
