@@ -290,7 +290,8 @@ def test_a_fitting_design_prints_and_writes_a_valid_parameter_set(tmp_path, caps
         "s", "1/s", "1/s", "m/s")  # the units of the FMU variables
 
 
-def test_the_parameter_set_binds_into_a_system_the_master_runs(designs, fmu_dir, tmp_path):
+def test_the_parameter_set_binds_into_a_system_the_master_runs(designs, native_fmu_dir, tmp_path):
+    """The bound system run on the native FMUs (the pythonfmu FMUs' numbers bit for bit)."""
     d = designs["fitting"]
     path = write_parameter_set(d, tmp_path / "diving.ssv")
     system = bind_design(SYSTEMS["auv-slow-sta"], path, "auv-slow-sta-designed")
@@ -302,7 +303,7 @@ def test_the_parameter_set_binds_into_a_system_the_master_runs(designs, fmu_dir,
                                                                  .parameters)  # the other plane is left alone
     ude = dict(bind_design(SYSTEMS["auv-slow-ude"], path, "ude-designed").component("diving").parameters)
     assert (ude["tau"], ude["K2"]) == pytest.approx((d.smc.tau, d.smc.k2), rel=DESIGN_DIGITS)
-    result = simulate(write_archive(system, fmu_dir, tmp_path), stop_time=14.0)
+    result = simulate(write_archive(system, native_fmu_dir, tmp_path), stop_time=14.0)
     s = np.array([diving[f"S{i}"] for i in (1, 2, 3)])
     error = np.stack([result[f"plant.{x}"] - result[f"reference.{x}_r"] for x in ("q", "theta", "z")], axis=1)
     assert result["diving.sigma"][1:] == pytest.approx(error[1:] @ s, abs=1e-9)  # the designed surface is in use

@@ -167,13 +167,40 @@ def test_every_system_whose_fmus_all_are_native_has_a_native_variant(native):
     assert len(NATIVE_SYSTEMS) == 46  # 6 benchmark, 13 AUV, 12 AUV with designed fins, 15 on the 6-DOF NpsAuv
 
 
+def _covering(systems):
+    """Systems of which every family (benchmark, auv, auv -fins, npsauv) has each of its currents and each of its
+    controllers in at least one: greedily, the system that adds most of what is not yet covered."""
+    def parts(name):
+        family, current, *rest = name.split("-")
+        return {(family, rest[-1] == "fins", "current", current), (family, rest[-1] == "fins", "controller", rest[0])}
+    missing, chosen = set().union(*(parts(name) for name in systems)), []
+    while missing:
+        best = max(sorted(systems), key=lambda name: len(parts(name) & missing))
+        chosen.append(best)
+        missing -= parts(best)
+    return tuple(sorted(chosen))
+
+
+COVERING = _covering(NATIVE_SYSTEMS)  # the systems run through the AUV's depth step at 10 s
+
+
+def test_the_covering_systems_hold_every_current_and_controller_of_each_family():
+    for family in ("benchmark", "auv", "npsauv"):
+        members = [name for name in NATIVE_SYSTEMS if name.startswith(family + "-")]
+        for index in (1, 2):
+            assert {name.split("-")[index] for name in members} == \
+                {name.split("-")[index] for name in COVERING if name.startswith(family + "-")}
+
+
 @pytest.mark.parametrize("system", NATIVE_SYSTEMS)
 def test_every_native_system_gives_every_column_bit_for_bit(fmu_dir, native, system):
-    """Through the depth steps at 10 s of the AUV systems (12 s at h = 1e-3), 2 s of the benchmark at 1e-4."""
-    stop = 2.0 if system.startswith("benchmark") else 12.0
+    """2 s of the benchmark at 1e-4; 2 s of every AUV system at 1e-3, and through the AUV's depth step at 10 s
+    (12 s) for the systems of COVERING, which hold every current and every controller of each family: every
+    system's wiring and parameters, and every model through the step's transient."""
+    stop = 12.0 if system in COVERING and not system.startswith("benchmark") else 2.0
     python = simulate(fmu_dir / f"{system}.ssp", stop_time=stop)
     native_table = simulate(native / f"{system}.ssp", stop_time=stop)
-    assert python.dtype.names == native_table.dtype.names and len(python) in (12001, 20001)
+    assert python.dtype.names == native_table.dtype.names and len(python) in (2001, 12001, 20001)
     for column in python.dtype.names:
         assert np.array_equal(python[column].view(np.uint64), native_table[column].view(np.uint64)), column
 

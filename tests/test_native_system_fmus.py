@@ -22,7 +22,6 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from auv_cosim.builder.native_system_fmus import build_native_system_fmus
-from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
 from tests.fmu_host import ERROR, FmuHost
@@ -36,12 +35,11 @@ SHORT_STEPS = 120  # the horizon of the comparisons, in system steps
 
 
 @pytest.fixture(scope="session")
-def both(native_fmu_dir, tmp_path_factory):
-    """(folder of the pythonfmu system FMUs, folder of the native system FMUs) of SYSTEMS, built once."""
-    base = session_folder(tmp_path_factory)
-    python = built_once(base / "native_inner_system_fmus",
-                        lambda folder: build_system_fmus(native_fmu_dir, SYSTEMS, folder))
-    native = built_once(base / "native_system_fmus",
+def both(native_system_fmu_dir, tmp_path_factory):
+    """(folder of the pythonfmu system FMUs of the native systems, folder of the native system FMUs of SYSTEMS),
+    built once."""
+    python = native_system_fmu_dir
+    native = built_once(session_folder(tmp_path_factory) / "c_system_fmus",
                         lambda folder: build_native_system_fmus(python, folder, SYSTEMS))
     return python, native
 

@@ -1,5 +1,7 @@
 """auv-cosim sweep and its engine: determinism over workers and chunks, failures, a real scheduler, bad
-specifications, resume, and every run equal to auv_cosim.master.simulate of the same parameters."""
+specifications, resume, and every run equal to auv_cosim.master.simulate of the same parameters. On the native
+FMUs, which give the pythonfmu FMUs' numbers bit for bit (tests/test_native_crosscheck.py), but for the Ctrl-C
+test, whose runs must last long enough to be interrupted."""
 import csv
 import math
 import os
@@ -32,9 +34,9 @@ VARY = ["plant.uncertainty=choice(0.1,0.3,1.5)", "diving.K=uniform(0.5,2)", "pla
 METRICS = ["tracking_rms", "u_max"]
 
 
-def options(fmu_dir, out, **extra):
+def options(native_fmu_dir, out, **extra):
     base = dict(vary=VARY, sampling="random", runs=8, seed=7, stop_time=STOP, metrics=METRICS, out=out,
-                fmus_dir=fmu_dir, progress=False)
+                fmus_dir=native_fmu_dir, progress=False)
     base.update(extra)
     return base
 
@@ -45,10 +47,10 @@ def rows(path, drop=("wall_s",)):
 
 
 @pytest.fixture(scope="module")
-def two_workers(fmu_dir, tmp_path_factory):
+def two_workers(native_fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep2")
     result = sweep(SYSTEM, workers=2, chunk=3, specs=["steering.tracking_rms<=0.016"], keep_traces=3,
-                   **options(fmu_dir, out))
+                   **options(native_fmu_dir, out))
     return result, out
 
 
@@ -113,8 +115,8 @@ def test_factorial_sampling_is_every_combination_repeated():
 
 # --- a sweep run is a simulate() of the same parameters ------------------------------------------------------
 
-def test_session_runs_equal_simulate_bit_for_bit_after_resets(fmu_dir):
-    archive = fmu_dir / f"{SYSTEM}.ssp"
+def test_session_runs_equal_simulate_bit_for_bit_after_resets(native_fmu_dir):
+    archive = native_fmu_dir / f"{SYSTEM}.ssp"
     expected = simulate(archive, stop_time=STOP)
     with Session(archive) as session:
         first = session.run(stop_time=STOP)
@@ -125,7 +127,7 @@ def test_session_runs_equal_simulate_bit_for_bit_after_resets(fmu_dir):
         assert all(np.array_equal(table[n], expected[n]) for n in expected.dtype.names)
 
 
-def test_sweep_runs_equal_simulate_of_an_archive_with_those_parameters_bound(two_workers, fmu_dir, tmp_path):
+def test_sweep_runs_equal_simulate_of_an_archive_with_those_parameters_bound(two_workers, native_fmu_dir, tmp_path):
     """The kept traces (3 runs on one instance: the 2nd and 3rd start from fmi2Reset) against simulate_to_csv of
     archives written by the SSP writer with the run's values bound: byte-identical CSVs, and the same metrics."""
     result, out = two_workers
@@ -136,7 +138,7 @@ def test_sweep_runs_equal_simulate_of_an_archive_with_those_parameters_bound(two
         assert int(row["plant.uncertainty_seed"]) == seed
         bound = with_parameters(SYSTEMS[SYSTEM], {"plant": {"uncertainty": uncertainty, "uncertainty_seed": seed},
                                                  "diving": {"K": gain}}, f"{SYSTEM}-run{index}")
-        archive = write_archive(bound, fmu_dir, tmp_path)
+        archive = write_archive(bound, native_fmu_dir, tmp_path)
         trace = out / "traces" / f"{SYSTEM}-run{index:06d}.csv"
         if row["status"] != "ok":
             assert uncertainty == 1.5 and not trace.exists()
@@ -155,9 +157,9 @@ def test_sweep_runs_equal_simulate_of_an_archive_with_those_parameters_bound(two
 
 # --- determinism, failures, figures --------------------------------------------------------------------------
 
-def test_same_seed_same_table_for_one_and_two_workers_and_any_chunk_size(two_workers, fmu_dir, tmp_path):
+def test_same_seed_same_table_for_one_and_two_workers_and_any_chunk_size(two_workers, native_fmu_dir, tmp_path):
     result, _ = two_workers
-    one = sweep(SYSTEM, workers=1, chunk=1, **options(fmu_dir, tmp_path / "one"))
+    one = sweep(SYSTEM, workers=1, chunk=1, **options(native_fmu_dir, tmp_path / "one"))
     assert rows(one.table) == rows(result.table)
     assert len(rows(one.table)) == 8
 
@@ -184,7 +186,7 @@ def test_the_share_within_spec_counts_the_table(two_workers):
 
 # --- resume --------------------------------------------------------------------------------------------------
 
-def test_resume_runs_only_what_the_table_lacks(two_workers, fmu_dir, tmp_path):
+def test_resume_runs_only_what_the_table_lacks(two_workers, native_fmu_dir, tmp_path):
     result, _ = two_workers
     out = tmp_path / "resumed"
     out.mkdir()
@@ -194,7 +196,7 @@ def test_resume_runs_only_what_the_table_lacks(two_workers, fmu_dir, tmp_path):
     # never ran
     assert lines[6].endswith("\n") and len(lines[6].rsplit(",", 1)[1]) > 3
     (out / "results.csv").write_text("".join(lines[:6]) + lines[6][:-3])
-    again = sweep(SYSTEM, workers=1, **options(fmu_dir, out))
+    again = sweep(SYSTEM, workers=1, **options(native_fmu_dir, out))
     assert again.skipped == 5 and again.runs == 8
     assert rows(again.table) == rows(result.table)
     kept = [r["wall_s"] for r in rows(again.table, drop=())][:5]
@@ -280,7 +282,7 @@ def _stop(process):
             process.wait(10)
 
 
-def test_a_sweep_through_a_scheduler_address(two_workers, fmu_dir, tmp_path):
+def test_a_sweep_through_a_scheduler_address(two_workers, native_fmu_dir, tmp_path):
     dask = str(Path(sys.executable).with_name("dask"))
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
@@ -295,7 +297,7 @@ def test_a_sweep_through_a_scheduler_address(two_workers, fmu_dir, tmp_path):
         out = tmp_path / "remote"
         code = cli.main(["sweep", SYSTEM, *[f"--vary={v}" for v in VARY], "--sampling", "random", "--runs", "8",
                          "--seed", "7", "--stop-time", str(STOP), *[f"--metrics={m}" for m in METRICS],
-                         "--out", str(out), "--fmus", str(fmu_dir), "--scheduler", address])
+                         "--out", str(out), "--fmus", str(native_fmu_dir), "--scheduler", address])
         assert code == 0
         assert rows(out / "results.csv") == rows(two_workers[0].table)
     finally:
@@ -330,28 +332,28 @@ BAD = [
 
 
 @pytest.mark.parametrize("arguments, message", BAD)
-def test_bad_specifications_exit_2_with_one_line_before_any_worker(arguments, message, fmu_dir, tmp_path, capsys,
+def test_bad_specifications_exit_2_with_one_line_before_any_worker(arguments, message, native_fmu_dir, tmp_path, capsys,
                                                                      monkeypatch):
     def no_engine(*args, **kwargs):
         raise AssertionError("a worker was started")
 
     monkeypatch.setattr(campaign, "Engine", no_engine)
-    code = cli.main(["sweep", SYSTEM, "--fmus", str(fmu_dir), "--out", str(tmp_path / "s"), *arguments])
+    code = cli.main(["sweep", SYSTEM, "--fmus", str(native_fmu_dir), "--out", str(tmp_path / "s"), *arguments])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and message in err, err
 
 
-def test_an_out_folder_of_another_sweep_is_refused(two_workers, fmu_dir, monkeypatch):
+def test_an_out_folder_of_another_sweep_is_refused(two_workers, native_fmu_dir, monkeypatch):
     monkeypatch.setattr(campaign, "Engine", None)
     _, out = two_workers
     with pytest.raises(SweepError, match=r"holds another sweep \(seed: 7 there, 8 here\)"):
-        sweep(SYSTEM, **options(fmu_dir, out, seed=8))
+        sweep(SYSTEM, **options(native_fmu_dir, out, seed=8))
 
 
 # --- exit codes and Ctrl-C ------------------------------------------------------------------------------------
 
-def test_a_spec_no_run_meets_exits_1_and_one_every_run_meets_exits_0(fmu_dir, tmp_path, capsys):
-    command = ["sweep", "benchmark-fast-sta", "--fmus", str(fmu_dir), "--stop-time", "1", "--workers", "1",
+def test_a_spec_no_run_meets_exits_1_and_one_every_run_meets_exits_0(native_fmu_dir, tmp_path, capsys):
+    command = ["sweep", "benchmark-fast-sta", "--fmus", str(native_fmu_dir), "--stop-time", "1", "--workers", "1",
                "--metrics", "states.u_max", "--out", str(tmp_path / "s")]
     assert cli.main(command + ["--spec", "states.u_max<0"]) == 1  # a max |u| is never negative: 0 % within spec
     err = capsys.readouterr().err.strip().splitlines()
