@@ -321,12 +321,15 @@ def _design(args):
     exit 2) and nothing is written."""
     from auv_cosim.design.errors import DesignError
     from auv_cosim.design.parameter_set import write_parameter_set
-    from auv_cosim.design.rule import plane_design
+    from auv_cosim.design.simulation import simulated_design
     from auv_cosim.design.text import design_lines
 
     options = {key: value for key, value in vars(args).items()
                if key in DESIGN_OPTIONS and value is not None}
-    design = plane_design(**options)
+    try:
+        design = simulated_design(**options)
+    except DesignError as error:  # named as the command line names it: fin_limit = ... -> --fin-limit = ...
+        raise DesignError(_as_option(str(error))) from None
     if args.strict and not design.feasible:
         raise DesignError("; ".join(design.problems))
     print("\n".join(design_lines(design)))
@@ -335,6 +338,12 @@ def _design(args):
     if args.out:
         verdict = "fits the fins" if design.feasible else "does not fit, marked so in the file"
         print(f"wrote {write_parameter_set(design, args.out)} ({verdict})")
+
+
+def _as_option(message):
+    """A design message that starts with one of DESIGN_OPTIONS, "name = value ...", with the option's name instead."""
+    name, separator, rest = message.partition(" = ")
+    return f"--{name.replace('_', '-')} = {rest}" if separator and name in DESIGN_OPTIONS else message
 
 
 def _pole(text):

@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 from auv_cosim.design.parameter_set import write_parameter_set
-from auv_cosim.design.rule import plane_design
+from auv_cosim.design.simulation import simulated_design
 from auv_cosim.design.text import design_lines
 from auv_cosim.ssp.scenarios import AUV_CURRENTS, FINS_DESIGNS, fins_design_path, fins_specification
 
@@ -32,7 +32,7 @@ PLANES = ("steering", "diving")
 
 def fins_designs():
     """{(current, plane): the PlaneDesign of the -fins systems} for every AUV current and plane."""
-    return {(current, plane): plane_design(**fins_specification(current, plane))
+    return {(current, plane): simulated_design(**fins_specification(current, plane))
             for current in AUV_CURRENTS for plane in PLANES}
 
 

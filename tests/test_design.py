@@ -231,7 +231,7 @@ def _file_verdict(path):
         "ssv:Annotations/ssc:Annotation[@type='auv_cosim.design.verdict']/Verdict",
         {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"})
-    return verdict.get("fits"), [problem.text for problem in verdict]
+    return verdict.get("fits"), [problem.text for problem in verdict.findall("Problem")]
 
 
 def test_a_design_that_does_not_fit_is_printed_and_written_marked_with_its_numbers(tmp_path, capsys):
@@ -249,16 +249,23 @@ def test_a_design_that_does_not_fit_is_printed_and_written_marked_with_its_numbe
 
 
 @pytest.mark.parametrize("argv, fragment", [
-    (["--fin-limit", "-1"], "fin_limit = -1.0 must be in (0, 1.5708] rad"),
-    (["--fin-limit", "1e308"], "fin_limit = 1e+308 must be in (0, 1.5708] rad"),  # was OverflowError, exit 1
-    (["--u0", "1e300"], "u0 = 1e+300 must be in (0, 10] m/s"),
-    (["--fin-rate", "1e308"], "fin_rate = 1e+308 must be in (0, 100] rad/s"),
-    (["--fin-lag", "1e300"], "fin_lag = 1e+300 must be in [0, 100] s"),
-    (["--margin", "1e300"], "margin = 1e+300 must be in [1, 100]"),
-    (["--uncertainty", "1.5"], "uncertainty = 1.5 must be in [0, 0.99]"),
+    (["--fin-limit", "-1"], "--fin-limit = -1.0 must be in (0, 1.5708] rad"),
+    (["--fin-limit", "1e308"], "--fin-limit = 1e+308 must be in (0, 1.5708] rad"),  # was OverflowError, exit 1
+    (["--u0", "1e300"], "--u0 = 1e+300 must be in (0, 10] m/s"),
+    (["--fin-rate", "1e308"], "--fin-rate = 1e+308 must be in (0, 100] rad/s"),
+    (["--fin-lag", "1e300"], "--fin-lag = 1e+300 must be in [0, 100] s"),
+    (["--margin", "1e300"], "--margin = 1e+300 must be in [1, 100]"),
+    (["--uncertainty", "1.5"], "--uncertainty = 1.5 must be in [0, 0.99]"),
     (["--disturbance", "0.1"], "needs both |d|max (disturbance) and |d'|max (disturbance_rate)"),
-    (["--current", "storm"], "current = 'storm' is not one of"),
+    (["--current", "storm"], "--current = 'storm' is not one of"),
     (["--poles", "0.5", "-0.5"], "every sliding pole must have a negative real part"),
+    (["--disturbance", "1e308", "--disturbance-rate", "1"], "--disturbance = 1e+308 must be in [0, 100] rad"),
+    (["--disturbance", "1", "--disturbance-rate", "1e308"], "--disturbance-rate = 1e+308 must be in [0, 1000] rad/s"),
+    (["--current", "fast2", "--current-scale", "1e300"], "--current-scale = 1e+300: the current's bounds"),
+    (["--reference-rate", "1e308"], "--reference-rate = 1e+308 must be in (0, 10]"),
+    (["--reference-acceleration", "1e308"], "--reference-acceleration = 1e+308 must be in (0, 1000]"),
+    (["--reference-jerk", "1e300"], "--reference-jerk = 1e+300 must be in (0, 1000]"),
+    (["--phase-margin", "1e308"], "--phase-margin = 1e+308 must be in (0, 90] deg"),
 ])
 def test_a_malformed_specification_exits_2_with_one_line(capsys, argv, fragment):
     code, out, err = _run(["design", "--plane", "steering", *argv], capsys)

@@ -37,7 +37,10 @@ auv_cosim.vehicle.nps_auv2). The model, computed from those data by plain float 
 
 The set's ``ssc:Annotations`` hold the design's verdict, one annotation of type VERDICT_ANNOTATION:
 ``<Verdict fits="true"/>``, or ``<Verdict fits="false">`` with one ``<Problem>`` per line of what does
-not fit, with its numbers (auv_cosim.design.rule, PlaneDesign.problems). `auv-cosim design` writes a
+not fit, with its numbers (auv_cosim.design.rule, PlaneDesign.problems: the budget's and the simulation's),
+then, for a simulated design (auv_cosim.design.simulation), ``<Simulation plant="p'">`` with one
+``<Run controller="group" stop_share=".." rate_share=".." tracking_rms=".."/>`` per designed controller
+(SIMULATED_DIGITS = 4 significant digits; shares in [0, 1], the RMS in rad or m). `auv-cosim design` writes a
 design that does not fit too, marked so, unless --strict.
 
 An SSP binding cannot pick one group out of a set, so auv_cosim.ssp.scenarios.bind_design does it: for each
@@ -61,6 +64,7 @@ SCHEMA = "SystemStructureParameterValues.xsd"
 SAFE_XML = dict(resolve_entities=False, no_network=True, load_dtd=False)
 SIGNIFICANT_DIGITS = 8  # of every value the rule designs (module docstring: the machines' LAPACK kernels)
 VERDICT_ANNOTATION = "auv_cosim.design.verdict"  # the ssc:Annotation type of the design's verdict
+SIMULATED_DIGITS = 4  # significant digits of the simulation's measures in the verdict
 
 
 def rounded(value):
@@ -145,7 +149,18 @@ def _verdict(design, tag):
     verdict = etree.SubElement(annotation, "Verdict", fits="true" if design.feasible else "false")
     for problem in design.problems:
         etree.SubElement(verdict, "Problem").text = problem
+    simulation = design.simulation
+    if simulation is not None:
+        simulated = etree.SubElement(verdict, "Simulation", plant=_short(simulation.plant))
+        for run in simulation.runs:
+            etree.SubElement(simulated, "Run", controller=run.controller, stop_share=_short(run.stop_share),
+                             rate_share=_short(run.rate_share), tracking_rms=_short(run.tracking_rms))
     return annotations
+
+
+def _short(value):
+    """A measured number as the verdict writes it: SIMULATED_DIGITS significant digits."""
+    return f"{value:.{SIMULATED_DIGITS}g}"
 
 
 def parameter_set(design):

@@ -81,6 +81,7 @@ class Specification:
     disturbance: float  # |d|max [rad of fin]
     disturbance_rate: float  # |d'|max [rad/s]
     disturbance_source: str  # where the two come from, for the printout
+    disturbance_shape: tuple | None  # (bias [rad], amplitude [rad], omega [rad/s], phase [rad]) of a current profile
     uncertainty: float  # p [1]
     reference: ReferenceLimits  # of the plane's tracked state x3 (rad or m per s, s^2, s^3)
     poles: tuple | None  # sliding poles [rad/s], or None for the bandwidth rule
@@ -111,32 +112,35 @@ def _named_plane(plane, u0, p):
 
 
 def _current_bound(current, scale):
-    """(|d|max, |d'|max, text) of a paper profile d = scale (bias + amplitude sin(omega t + phase))."""
+    """(|d|max, |d'|max, text, (bias, amplitude, omega, phase) scaled) of a paper profile
+    d = scale (bias + amplitude sin(omega t + phase))."""
     if current == "none":
-        return 0.0, 0.0, "no current"
+        return 0.0, 0.0, "no current", None
     if current not in PROFILES:
         raise DesignError(f"current = {current!r} is not one of {', '.join(sorted(PROFILES))}, none (for another "
                           "current give its bounds: --disturbance and --disturbance-rate)")
-    bias, amplitude, omega, _ = PROFILES[current]
+    bias, amplitude, omega, phase = PROFILES[current]
     return (scale * (abs(bias) + abs(amplitude)), scale * abs(amplitude * omega),
-            f"current {current!r} x {scale:g}")
+            f"current {current!r} x {scale:g}", (scale * bias, scale * amplitude, omega, phase))
 
 
 def _disturbance(disturbance, disturbance_rate, current, current_scale):
-    """(|d|max, |d'|max, text) from the bounds given or from a current profile."""
+    """(|d|max, |d'|max, text, shape) from the bounds given (shape None) or from a current profile."""
     if current is not None:
         if disturbance is not None or disturbance_rate is not None:
             raise DesignError("give the disturbance either as a current profile or as its bounds, not both")
         bound = _current_bound(current, _require("current_scale", current_scale, 0.0, math.inf, ""))
-        if not (math.isfinite(bound[0]) and math.isfinite(bound[1])):
-            raise DesignError(f"current_scale = {current_scale!r}: the current's bounds {bound[:2]} overflow")
+        if not (bound[0] <= MAX_DISTURBANCE and bound[1] <= MAX_DISTURBANCE_RATE):
+            raise DesignError(f"current_scale = {current_scale!r}: the current's bounds |d| <= {bound[0]:.3g} rad, "
+                              f"|d'| <= {bound[1]:.3g} rad/s pass {MAX_DISTURBANCE:g} rad or "
+                              f"{MAX_DISTURBANCE_RATE:g} rad/s")
         return bound
     if disturbance is None and disturbance_rate is None:
-        return 0.0, 0.0, "no current"
+        return 0.0, 0.0, "no current", None
     if disturbance is None or disturbance_rate is None:
         raise DesignError("a disturbance bound needs both |d|max (disturbance) and |d'|max (disturbance_rate)")
-    return (_require("disturbance", disturbance, 0.0, math.inf, "rad"),
-            _require("disturbance_rate", disturbance_rate, 0.0, math.inf, "rad/s"), "given bounds")
+    return (_require("disturbance", disturbance, 0.0, MAX_DISTURBANCE, "rad"),
+            _require("disturbance_rate", disturbance_rate, 0.0, MAX_DISTURBANCE_RATE, "rad/s"), "given bounds", None)
 
 
 def _reference(plane, rate, acceleration, jerk):
@@ -149,7 +153,8 @@ def _reference(plane, rate, acceleration, jerk):
             ("reference_jerk", jerk, defaults and defaults["acceleration_limit"] / defaults["jerk_time"])):
         if value is None and default is None:
             raise DesignError(f"{name} is needed for a plane given by (A, b)")
-        values[name] = _require(name, default if value is None else value, 0.0, math.inf, "", low_open=True)
+        values[name] = _require(name, default if value is None else value, 0.0, MAX_REFERENCE[name], "",
+                                low_open=True)
     return ReferenceLimits(*values.values())
 
 
@@ -176,6 +181,13 @@ MAX_FIN_LIMIT = math.pi / 2  # rad
 MAX_FIN_RATE = 100.0  # rad/s
 MAX_FIN_LAG = 100.0  # s
 MAX_MARGIN = 100.0  # 1
+# a current of more than 100 rad of equivalent fin (the paper's largest, eq. (51), peaks at 7 rad) or changing faster
+# than 1000 rad/s (eq. (51): 9 rad/s) is no current a fin can be designed for; a reference faster than the
+# vehicle's speed range (10 m/s of depth, 10 rad/s of heading) or with an acceleration or jerk beyond 1000 per s^2
+# or s^3 is no manoeuvre (the defaults are 0.2 m/s and 0.05 rad/s, 0.025 per s^2 and s^3 at most)
+MAX_DISTURBANCE = 100.0  # rad
+MAX_DISTURBANCE_RATE = 1000.0  # rad/s
+MAX_REFERENCE = {"reference_rate": MAX_SPEED, "reference_acceleration": 1000.0, "reference_jerk": 1000.0}
 
 
 def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=None,
@@ -197,7 +209,7 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
     u0 = _require("u0", u0, 0.0, MAX_SPEED, "m/s", low_open=True)
     uncertainty = _require("uncertainty", uncertainty, 0.0, 0.99, "")
     a, b, plant_set = _plants(plane, u0, uncertainty, a, b, plants)
-    d, d_rate, source = _disturbance(disturbance, disturbance_rate, current, current_scale)
+    d, d_rate, source, shape = _disturbance(disturbance, disturbance_rate, current, current_scale)
     lag = _require("fin_lag", fin_lag, 0.0, MAX_FIN_LAG, "s")
     if poles is not None:
         poles = tuple(complex(p) for p in check_poles(poles, b.size))
@@ -205,7 +217,7 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
         raise DesignError("fin_lag = 0: the phase-margin rule sets no bandwidth without a lag; give the poles")
     return Specification(
         plane, a, b, plant_set, _require("fin_limit", fin_limit, 0.0, MAX_FIN_LIMIT, "rad", low_open=True),
-        _require("fin_rate", fin_rate, 0.0, MAX_FIN_RATE, "rad/s", low_open=True), lag, d, d_rate, source,
+        _require("fin_rate", fin_rate, 0.0, MAX_FIN_RATE, "rad/s", low_open=True), lag, d, d_rate, source, shape,
         uncertainty, _reference(plane, reference_rate, reference_acceleration, reference_jerk), poles,
         _require("phase_margin", phase_margin, 0.0, 90.0, "deg", low_open=True),
         _require("margin", margin, 1.0, MAX_MARGIN, ""), u0)
@@ -404,6 +416,7 @@ class PlaneDesign:
     margins: dict  # {loop: loops.Margin}
     budget: Budget
     problems: tuple  # one line each; empty when the design fits
+    simulation: object = None  # auv_cosim.design.simulation.Simulation once simulated (with_simulation), else None
 
     @property
     def feasible(self):

@@ -2,6 +2,7 @@
 import math
 
 from auv_cosim.design.rule import LEVANT_K3, LEVANT_K4, REACHING_RATIO, SIGNALS, UDE_RATIO
+from auv_cosim.design.simulation import SETTLED_AFTER, SIMULATION_TIME, TITLES, TRACKED
 
 UNITS = {"steering": "rad", "diving": "m"}  # of the tracked state x3 (heading, depth)
 NOTE_RATE_BANDWIDTH = 0.52 / 0.349  # rad/s: fin_rate / fin_limit at which the note measured the 55 deg
@@ -57,8 +58,8 @@ def margin_lines(design):
     rate_bandwidth = design.spec.fin_rate / design.spec.fin_limit
     if rate_bandwidth < NOTE_RATE_BANDWIDTH * (1.0 - 1e-9):
         lines.append(f"note: fin_rate / fin_limit = {rate_bandwidth:.3g} rad/s, below the {NOTE_RATE_BANDWIDTH:.3g} "
-                     f"rad/s at which {design.spec.phase_margin:g} deg was measured free of limit cycles: check by "
-                     "simulation")
+                     f"rad/s at which {design.spec.phase_margin:g} deg was measured free of limit cycles: the "
+                     "simulation below checks it")
     return lines
 
 
@@ -77,9 +78,26 @@ def budget_lines(design):
     ]
 
 
+def simulation_lines(design):
+    """What the verdict's simulation measured (auv_cosim.design.simulation), one line per controller."""
+    spec, simulation = design.spec, design.simulation
+    if spec.plane not in SIGNALS:
+        return ["simulation: none (a plane given by (A, b) has no Reference model): the verdict is the budget's alone"]
+    if simulation is None:
+        return ["simulation: not run (auv_cosim.design.simulation.with_simulation): the verdict is the budget's alone"]
+    signal, unit, _ = TRACKED[spec.plane]
+    lines = [f"simulated {SIMULATION_TIME:g} s on the worst-case plant p' = {simulation.plant:+.3g} with the fin "
+             f"actuator ({spec.fin_limit:g} rad, {spec.fin_rate:g} rad/s, {spec.fin_lag:g} s lag), "
+             f"{spec.disturbance_source} and the 'steps_limited' {signal} reference; after {SETTLED_AFTER:g} s:"]
+    for run in simulation.runs:
+        lines.append(f"  {TITLES[run.controller]}: on the stop {run.stop_share:.1%}, on the rate limit "
+                     f"{run.rate_share:.1%}, {signal} error {run.tracking_rms:.3g} {unit} RMS")
+    return lines
+
+
 def design_lines(design):
     """Every line of the printout; the last one is the verdict."""
     verdict = (["verdict: fits the fins"] if design.feasible
                else [f"verdict: does not fit: {problem}" for problem in design.problems])
     return (specification_lines(design.spec) + gain_lines(design) + margin_lines(design) + budget_lines(design)
-            + verdict)
+            + simulation_lines(design) + verdict)
