@@ -30,7 +30,7 @@ auv_cosim.study.report.fins), over the steps that start there:
 - rate_share: the share of the time on the rate limit (at the start of the step |command - angle| exceeds
   fin_rate fin_lag, so the fin moves at its rate limit), reported, not judged: a sliding-mode command
   switches every step, so signDO is on it most of the time by design;
-- tracking_rms: the RMS of x3 - x3_r (heading [rad] or depth [m]) at the samples t >= 10 s.
+- tracking_rms: the RMS of x3 - x3_r (heading [rad] or depth [m]) at the ends of those steps.
 
 A controller does not fit (one problem line each, with its numbers) if its stop_share exceeds STOP_SHARE_LIMIT
 (one half: the fin on its stop most of the time has no authority left for feedback in one direction; the
@@ -146,8 +146,9 @@ def _problem(design, result):
             f"tracks the {signal} with {result.tracking_rms:.3g} {unit} RMS (at most {bound:.3g} {unit})")
 
 
-def simulate(design):
-    """The Simulation of a PlaneDesign of a named plane (module docstring); None for a plane given by (A, b)."""
+def simulate(design, groups=tuple(DESIGN_GROUPS)):
+    """The Simulation of a PlaneDesign of a named plane (module docstring), of the controllers of the design groups
+    given (default: every one); None for a plane given by (A, b)."""
     if design.spec.plane not in SIGNALS:
         return None
     steps = round(SIMULATION_TIME / STEP)
@@ -158,7 +159,7 @@ def simulate(design):
                                                     f"parameter set binds: {error}",))
     wave = current(design.spec)
     disturbances = [wave.value(n * STEP) for n in range(steps + 1)]
-    runs = tuple(run(design, group, references, disturbances) for group in DESIGN_GROUPS)
+    runs = tuple(run(design, group, references, disturbances) for group in groups)
     return Simulation(design.budget.worst, runs,
                       tuple(line for line in (_problem(design, r) for r in runs) if line is not None))
 
