@@ -334,9 +334,10 @@ def check_output(path, inputs=(), role="results file"):
 
 
 def check_out_folder(out, option="--out"):
-    """Refuse (OutputError) an output folder of several files (report, sweep) that holds a symbolic link, at
-    any depth, leading out of it: the command writes its files by name into the folder and its subfolders,
-    and would write through the link onto a file it did not write."""
+    """Refuse (OutputError) an output folder of several files (report, sweep, check --out) that holds a symbolic
+    link, at any depth, leading out of it: the command writes its files by name into the folder and its
+    subfolders, and would write through the link onto a file it did not write. Within the folder a command
+    overwrites only the files it wrote there before (written_files, refuse_foreign) and deletes none."""
     out = Path(out)
     if not out.is_dir():
         return
@@ -348,6 +349,44 @@ def check_out_folder(out, option="--out"):
                 raise OutputError(f"{option} {out}: {path} is a symbolic link to {os.readlink(path)}, outside "
                                   f"the output folder, which would be written through: remove it or give another "
                                   f"{option}")
+
+
+WRITTEN = ".auv-cosim-written"  # in an output folder of several files: the ones the command wrote there
+
+
+def written_files(out):
+    """The files the commands wrote into the output folder out, as its WRITTEN list names them (paths relative to
+    out, '/'-separated); empty without the list."""
+    path = Path(out) / WRITTEN
+    if not path.is_file():
+        return frozenset()
+    return frozenset(line for line in path.read_text(encoding="utf-8").splitlines() if line)
+
+
+def refuse_foreign(out, names, option="--out", kept=None):
+    """Refuse (OutputError) to write a file of names (relative to out) that is there and that no command wrote:
+    one the WRITTEN list of out does not name (a user's own report.md, say) is never overwritten. kept: where
+    the command's new files are instead, for the message."""
+    owned = written_files(out)
+    for name in names:
+        target = Path(out) / name
+        if (target.exists() or target.is_symlink()) and name not in owned:
+            where = f"; the new files are kept in {kept}" if kept is not None else ""
+            raise OutputError(f"{option} {out}: {target} is there and was not written by auv-cosim (not listed in "
+                              f"{Path(out) / WRITTEN}), so it is not overwritten{where}: move it away or give another "
+                              f"{option}")
+
+
+def record_written(out, paths):
+    """Add paths (files inside out) to the WRITTEN list of out, which is replaced as a whole (never written
+    through a link)."""
+    out = Path(out)
+    names = written_files(out) | {Path(p).relative_to(out).as_posix() for p in paths}
+    temporary = out / f"{WRITTEN}.partial"
+    if temporary.is_symlink():
+        temporary.unlink()
+    temporary.write_text("".join(f"{name}\n" for name in sorted(names)), encoding="utf-8")
+    os.replace(temporary, out / WRITTEN)
 
 
 def _same_file(a, b):

@@ -47,6 +47,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from auv_cosim.master.recorders import check_out_folder, record_written, refuse_foreign
 from auv_cosim.ssp_format.edits import Edits, edit_system
 from auv_cosim.ssp_format.reader import SspError, read_ssp
 from auv_cosim.study.run_metrics import AUV_TRANSIENT, depth_settling, plane_metrics
@@ -459,6 +460,9 @@ def _cell(verdict):
     return value if verdict.passed else f"**{value}**"
 
 
+SUMMARY_FILES = ("summary.md", "worst.png")  # what --out holds (summary())
+
+
 def summary(result, fmu, plane, out, against=None):
     """out/summary.md: the table (scenario x criterion, failures in bold), the self-checks, the plot of the worst
     run (out/worst.png); returns the paths written."""
@@ -525,6 +529,9 @@ def check_cli(args):
     import sys
 
     fmu = Path(args.fmu)
+    if args.out:  # before the runs: no link out of the folder, no file of the summary's names that it did not write
+        check_out_folder(args.out)
+        refuse_foreign(args.out, SUMMARY_FILES)
     maps = [_pair(t, "--map", "CONNECTOR=VARIABLE") for t in args.map]
     sets = [_pair(t, "--set", "VARIABLE=VALUE") for t in args.set]
     result = run_check(fmu, args.plane, args.scenarios, args.stop_time, maps, sets, args.limit, args.fmus,
@@ -532,7 +539,9 @@ def check_cli(args):
     if args.junit:
         print(junit_xml(result, args.junit))
     if args.out:
-        for path in summary(result, fmu, args.plane, args.out, args.against):
+        written = summary(result, fmu, args.plane, args.out, args.against)
+        record_written(args.out, written)
+        for path in written:
             print(path)
     for verdict in result.verdicts:
         if not verdict.passed:

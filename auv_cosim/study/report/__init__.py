@@ -11,10 +11,13 @@ One module per job:
 - robustness: the section "Robustness: the probability of meeting the spec" (a Monte Carlo sweep of -fins systems).
 """
 import os
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
-from auv_cosim.master.recorders import check_out_folder
+from auv_cosim.master.errors import OutputError
+from auv_cosim.master.recorders import check_out_folder, record_written, refuse_foreign
 from auv_cosim.study.report.figures import write_figures
 from auv_cosim.study.report.fins import fins_section, run_fins, write_fins_csv, write_fins_figure
 from auv_cosim.study.report.judge import (CLAIMS, PRECISE, better, converged, deteriorates, evaluate, imprecise,
@@ -27,9 +30,17 @@ from auv_cosim.study.report.render import (README_BEGIN, README_END, metric_rows
 from auv_cosim.study.report.robustness import robustness_section, run_robustness, write_robustness_csv
 from auv_cosim.study.report.run import Results, execute, run_all, write_variant_archive
 
+REPORT_FILES = ("report.md", "metrics.csv", "readme-section.md", "summary.png")  # checked before the simulations
+
+
 def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=None):
     """Run every simulation of the report and write its files into out (and the section of the markdown file
-    readme between its report markers, if given); returns the paths written."""
+    readme between its report markers, if given); returns the paths written.
+
+    The files are written into a new folder inside out first, then moved into out: a file of the same name that
+    is there and that auv-cosim did not write (auv_cosim.master.recorders.refuse_foreign: not in out's list of
+    written files) is refused, OutputError naming it, before anything is moved (the new report stays in that
+    folder); the names of REPORT_FILES are checked before the simulations too. Nothing else in out is touched."""
     began = time.perf_counter()
     if jobs is None:
         jobs = os.cpu_count() or 1
@@ -40,28 +51,53 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
     mode = QUICK if quick else FULL
     out = Path(out)
     check_out_folder(out)  # before the simulations
-    out.mkdir(parents=True, exist_ok=True)
+    refuse_foreign(out, REPORT_FILES)
     results = Results(mode, run_all(plan_runs(mode), fmus_dir, jobs, progress))
     fins = run_fins(mode, fmus_dir, jobs)
     nonlinear = run_nonlinear(mode, fmus_dir, jobs)
     robustness = run_robustness(mode, fmus_dir, jobs)
     all_settings = settings(mode)
     verdicts = [(claim, evaluate(claim, results, all_settings)) for claim in CLAIMS]
-    paths = write_figures(results, out)
-    paths.append(write_csv(metric_rows(results), out / "metrics.csv"))
-    paths += [write_fins_figure(fins, out), write_fins_csv(fins, out)]
-    paths += [write_nonlinear_figure(nonlinear, out), write_nonlinear_csv(nonlinear, out)]
-    paths.append(write_robustness_csv(robustness, out))
-    wall = time.perf_counter() - began
-    paths.append(write_report_md(results, verdicts, out, wall, jobs, fins_section(fins) + nonlinear_section(nonlinear)
-                                 + robustness_section(robustness, mode.name)))
-    summary = out / "summary.png"
-    section = out / "readme-section.md"
-    section.write_text(readme_section(verdicts, all_settings, mode, summary, out))
-    paths.append(section)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".auv-cosim-report-", dir=out))
+    try:
+        write_figures(results, stage)
+        write_csv(metric_rows(results), stage / "metrics.csv")
+        write_fins_figure(fins, stage)
+        write_fins_csv(fins, stage)
+        write_nonlinear_figure(nonlinear, stage)
+        write_nonlinear_csv(nonlinear, stage)
+        write_robustness_csv(robustness, stage)
+        wall = time.perf_counter() - began
+        write_report_md(results, verdicts, stage, wall, jobs, fins_section(fins) + nonlinear_section(nonlinear)
+                        + robustness_section(robustness, mode.name))
+        (stage / "readme-section.md").write_text(readme_section(verdicts, all_settings, mode, out / "summary.png",
+                                                                out))
+        paths = _move_in(stage, out)
+    except OutputError:
+        raise  # a file auv-cosim did not write is in the way: the new report stays in stage, named in the message
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
     if readme is not None:
-        paths.append(update_readme(readme, verdicts, all_settings, mode, summary))
+        paths.append(update_readme(readme, verdicts, all_settings, mode, out / "summary.png"))
     return paths, wall
+
+
+def _move_in(stage, out):
+    """Move every file of stage into out, at the same relative paths, once none of them would replace a file that
+    auv-cosim did not write; list them as written; returns their paths in out."""
+    names = sorted(path.relative_to(stage).as_posix() for path in stage.rglob("*") if path.is_file())
+    refuse_foreign(out, names, kept=stage)
+    paths = []
+    for name in names:
+        target = out / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(stage / name, target)  # replaces a link itself, never the file it points to
+        paths.append(target)
+    record_written(out, paths)
+    shutil.rmtree(stage, ignore_errors=True)
+    return paths
 
 
 def report_cli(args):

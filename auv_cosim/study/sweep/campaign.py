@@ -27,7 +27,8 @@ import numpy as np
 from auv_cosim.master import resolve_system
 from auv_cosim.master.errors import OutputError
 from auv_cosim.master.plan import OutputGrid, choose_columns, column_name, grid, output_every
-from auv_cosim.master.recorders import RunInfo, check_out_folder, check_output, recorder_for
+from auv_cosim.master.recorders import (RunInfo, check_out_folder, check_output, record_written, recorder_for,
+                                       refuse_foreign)
 from auv_cosim.master.session import Session
 from auv_cosim.ssp_format.reader import SspError
 from auv_cosim.ssp.scenarios import SYSTEMS
@@ -43,6 +44,9 @@ from auv_cosim.study.sweep.worker import Job
 TABLE = "results.csv"
 SETTINGS = "sweep.json"  # what the sweep in an --out folder is: a resumed sweep must be the same one
 TRACES = "traces"
+# the files of the folder itself (figures: auv_cosim.study.sweep.figures), refused before any run when they are there
+# and no command wrote them (auv_cosim.master.recorders.refuse_foreign); the kept traces are checked once known
+OWN_FILES = (SETTINGS, TABLE, f".{TABLE}.partial", "metrics.png", "metrics_vs_parameters.png", "within_spec.png")
 MAX_RUNS = 100_000  # runs of all systems together: a bigger plan runs only with --yes
 # s per communication step, at most, of a system of native FMUs and of pythonfmu FMUs (README: 0.2-1.6 us and
 # 15-245 us a macro step in the master), for the plan's time estimate
@@ -156,6 +160,7 @@ def _check_out(out, settings, names):
     for another sweep (naming what differs), rows of another system, or a table the sweep cannot write."""
     try:
         check_out_folder(out)
+        refuse_foreign(out, OWN_FILES)
         check_output(out / TABLE, role="--out: the results table")
         check_output(out / f".{TABLE}.partial", role="--out: the results table's temporary file")
     except OutputError as error:
@@ -247,6 +252,11 @@ def _check_traces(traces, systems):
             raise SweepError(f"the traces of {system.name}: {error}") from None
 
 
+def _trace_name(system, index, traces):
+    """traces/<system>-run<index>.<format>: a kept run's file, relative to the --out folder."""
+    return f"{TRACES}/{system}-run{index:06d}.{traces.file_format}"
+
+
 def _write_trace(table, path, system, traces):
     """A kept run's full table as the results file `auv-cosim run` writes with the same options."""
     every = [n for n in table.dtype.names if n != "time"]
@@ -285,11 +295,15 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
     _check_traces(traces, checked)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    record_written(out, [out / name for name in OWN_FILES])  # before they are written: a resumed sweep owns them
     table = ResultsTable(out / TABLE, {v.name: v.type for v in varies}, columns, [s.name for s in checked])
     (out / SETTINGS).write_text(json.dumps(settings, indent=1) + "\n")
     todo = [(s, sample) for s in checked for sample in drawn if not table.done(s.name, sample.index)]
     skipped = len(checked) * len(drawn) - len(todo)
     kept = {(s.name, sample.index) for s, sample in todo[:keep_traces]}
+    trace_files = [out / _trace_name(name, index, traces) for name, index in sorted(kept)]
+    refuse_foreign(out, [path.relative_to(out).as_posix() for path in trace_files])
+    record_written(out, trace_files)
     if todo:
         try:
             with Engine(workers, scheduler) as engine:
@@ -322,8 +336,7 @@ def _record(table, outcome, sample, varies, columns, out, system, traces):
     if outcome.result:
         row.update(outcome.result)
     if outcome.table is not None:
-        _write_trace(outcome.table, out / TRACES / f"{system.name}-run{index:06d}.{traces.file_format}", system,
-                     traces)
+        _write_trace(outcome.table, out / _trace_name(system.name, index, traces), system, traces)
     table.add(row)
 
 
