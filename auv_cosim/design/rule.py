@@ -36,6 +36,9 @@ stops (the AuvPlant's fin actuator).
    for every p' (the feedforward's own rate is left out: a jerk-limited reference steps it, and the
    fin lag smooths the steps). It fits, or the verdict names the largest disturbance and the largest
    scaling of the reference limits that fit.
+7. The budget is linear, blind to the rate limit and the lag in the large and to limit cycles: the verdict of
+   `auv-cosim design` also simulates every controller once on the worst plant (auv_cosim.design.simulation,
+   which adds its problems to design()'s).
 """
 import math
 from dataclasses import dataclass
