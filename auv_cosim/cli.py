@@ -261,11 +261,16 @@ def _sweep(args):
     1 when, with --spec, a run is out of spec (the same rule as a check: 0 all pass, 1 a criterion fails). With
     edits every system is edited first, into <out>/systems/ (kept: a resumed sweep runs the same files)."""
     from auv_cosim.master import resolve_system
+    from auv_cosim.master.recorders import check_out_folder, record_written, refuse_foreign
     from auv_cosim.study.sweep import sweep_cli
 
     if _edits(args):
-        args.system = [str(_edited(args, resolve_system(system, args.fmus), args.out / "systems"))
-                       for system in args.system]
+        sources = [resolve_system(system, args.fmus) for system in args.system]
+        edited = [f"systems/{source.stem}-edited.ssp" for source in sources]  # as _edited names them
+        check_out_folder(args.out)
+        refuse_foreign(args.out, edited)
+        args.system = [str(_edited(args, source, args.out / "systems")) for source in sources]
+        record_written(args.out, [args.out / name for name in edited])
     return sweep_cli(args)
 
 

@@ -130,3 +130,15 @@ def test_check_refuses_a_users_summary_or_a_link_out_before_any_run(tmp_path, ca
     code = cli.main(["check", str(tmp_path / "controller.fmu"), "--plane", "diving", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and "is a symbolic link to" in err and victim.read_text() == "not the report's\n", err
+
+
+def test_sweep_with_edits_refuses_a_users_file_where_it_writes_the_edited_system(fmu_dir, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    (out / "systems").mkdir(parents=True)
+    mine = out / "systems" / "benchmark-fast-sta-edited.ssp"
+    mine.write_text("mine\n")
+    code = cli.main(["sweep", "benchmark-fast-sta", "--fmus", str(fmu_dir), "--out", str(out), "--stop-time", "0.01",
+                     "--metrics", "none", "--set", "plant.d_amplitude=1.0"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{mine} is there and was not written by auv-cosim" in err, err
+    assert mine.read_text() == "mine\n"
