@@ -157,17 +157,24 @@ def _varies(texts, components, types, label):
 
 def _check_out(out, settings, names):
     """An --out folder may hold this sweep (resumed) or nothing yet, and its table must be writable; SweepError
-    for another sweep (naming what differs), rows of another system, or a table the sweep cannot write."""
+    for another sweep (naming what differs), rows of another system, a table the sweep cannot write, or (in a
+    folder that is not this sweep's: no sweep.json of its settings) a file of OWN_FILES that auv-cosim did not
+    write (auv_cosim.master.recorders.refuse_foreign)."""
     try:
         check_out_folder(out)
-        refuse_foreign(out, OWN_FILES)
         check_output(out / TABLE, role="--out: the results table")
         check_output(out / f".{TABLE}.partial", role="--out: the results table's temporary file")
     except OutputError as error:
         raise SweepError(str(error)) from None
     path = out / SETTINGS
     if path.is_file():
-        before = json.loads(path.read_text())
+        try:
+            before = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError):
+            before = None
+        if not isinstance(before, dict):
+            raise SweepError(f"--out {out}: {path} is not the settings of a sweep (a JSON object): it is not "
+                             "overwritten; move it away or give another --out")
         if before != settings:
             changed = sorted(k for k in settings if before.get(k) != settings[k])
             details = "; ".join(f"{k}: {before.get(k)!r} there, {settings[k]!r} here" for k in changed
@@ -176,11 +183,16 @@ def _check_out(out, settings, names):
                 details += ("; " if details else "") + "the systems' SSD or parameter values differ"
             raise SweepError(f"--out {out} holds another sweep ({details}): give another --out, or the same "
                              "options and systems to resume it")
-    elif (out / TABLE).is_file():
+        return  # this sweep's folder, resumed: its files are the sweep's own
+    if (out / TABLE).is_file():
         others = sorted({row["system"] for row in _table_rows(out / TABLE)} - set(names))
         if others:
             raise SweepError(f"--out {out}: its {TABLE} holds runs of {', '.join(others)}, not a system of this "
                              "sweep (and no sweep.json says what it is): give another --out")
+    try:
+        refuse_foreign(out, OWN_FILES)
+    except OutputError as error:
+        raise SweepError(str(error)) from None
 
 
 def _table_rows(path):
