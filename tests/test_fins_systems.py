@@ -57,7 +57,8 @@ def _rms(x):
 
 @pytest.fixture(scope="module")
 def designs():
-    """The designs of the -fins systems as the rule gives them on this machine (5 s each)."""
+    """The designs of the -fins systems as the rule gives them on this machine, each with the verdict's simulation
+    (about 3 s of CPU each)."""
     return fins_designs()
 
 

@@ -14,7 +14,8 @@ the FMUs run:
   -> stops at +-fin_limit), starting at rest;
 - the current the specification names: its paper profile times current_scale, d = bias + amplitude
   sin(omega t + phase) (auv_cosim.plant_fmu.ocean_current.model.Sinusoid); for bounds given as |d|max and
-  |d'|max, the sinusoid that reaches both, |d|max sin((|d'|max / |d|max) t); none without a current;
+  |d'|max, the sinusoid that reaches both, |d|max sin((|d'|max / |d|max) t) (the constant |d|max when
+  |d'|max = 0); none without a current;
 - the manoeuvre: the Reference FMU's model with the parameters the set binds (the plane's signal
   'steps_limited' within the specification's limits, the Reference's other defaults: the heading's 0.5 rad
   switch at 0 s, the depth's -2 m switch at 10 s), for SIMULATION_TIME = 50 s: the switch, its transition
@@ -37,7 +38,9 @@ A controller does not fit (one problem line each, with its numbers) if its stop_
 limit cycles of issue 20 sit there 79-95 % of the time) or its tracking_rms exceeds TRACKING_BOUNDS (1 deg of
 heading, 0.1 m of depth: the acceptance targets of the -fins systems, auv_cosim.study.report.fins.TARGETS), or
 if its state leaves the floating-point range. A plane given by (A, b) has no Reference model: it is not
-simulated, and its verdict says so. Cost: about 0.5 s of CPU per controller (plain Python, 50,000 steps).
+simulated, and its verdict says so. Cost: about 0.3 s of CPU per controller (plain Python, 50,000 steps).
+The numbers come from plain float arithmetic and the C library's exp, sin and sqrt on the gains as the set
+writes them (rounded), not from LAPACK, so they do not depend on the machine's linear-algebra kernels.
 """
 import math
 from dataclasses import dataclass, replace
@@ -81,8 +84,8 @@ def current(spec):
     """The Sinusoid of the specification's current (module docstring)."""
     if spec.disturbance_shape is not None:
         return Sinusoid(*spec.disturbance_shape)
-    if spec.disturbance == 0.0:
-        return Sinusoid(0.0, 0.0, 0.0, 0.0)
+    if spec.disturbance == 0.0 or spec.disturbance_rate == 0.0:
+        return Sinusoid(spec.disturbance, 0.0, 0.0, 0.0)  # none, or the constant |d|max
     return Sinusoid(0.0, spec.disturbance, spec.disturbance_rate / spec.disturbance, 0.0)
 
 
