@@ -27,7 +27,8 @@ import numpy as np
 from auv_cosim.master import resolve_system
 from auv_cosim.master.errors import OutputError
 from auv_cosim.master.plan import OutputGrid, choose_columns, column_name, grid, output_every
-from auv_cosim.master.recorders import RunInfo, check_out_folder, check_output, recorder_for
+from auv_cosim.master.recorders import (RunInfo, check_out_folder, check_output, record_written, recorder_for,
+                                       refuse_foreign)
 from auv_cosim.master.session import Session
 from auv_cosim.ssp_format.reader import SspError
 from auv_cosim.ssp.scenarios import SYSTEMS
@@ -43,6 +44,9 @@ from auv_cosim.study.sweep.worker import Job
 TABLE = "results.csv"
 SETTINGS = "sweep.json"  # what the sweep in an --out folder is: a resumed sweep must be the same one
 TRACES = "traces"
+# the files of the folder itself (figures: auv_cosim.study.sweep.figures), refused before any run when they are there
+# and no command wrote them (auv_cosim.master.recorders.refuse_foreign); the kept traces are checked once known
+OWN_FILES = (SETTINGS, TABLE, f".{TABLE}.partial", "metrics.png", "metrics_vs_parameters.png", "within_spec.png")
 MAX_RUNS = 100_000  # runs of all systems together: a bigger plan runs only with --yes
 # s per communication step, at most, of a system of native FMUs and of pythonfmu FMUs (README: 0.2-1.6 us and
 # 15-245 us a macro step in the master), for the plan's time estimate
@@ -153,7 +157,9 @@ def _varies(texts, components, types, label):
 
 def _check_out(out, settings, names):
     """An --out folder may hold this sweep (resumed) or nothing yet, and its table must be writable; SweepError
-    for another sweep (naming what differs), rows of another system, or a table the sweep cannot write."""
+    for another sweep (naming what differs), rows of another system, a table the sweep cannot write, or (in a
+    folder that is not this sweep's: no sweep.json of its settings) a file of OWN_FILES that auv-cosim did not
+    write (auv_cosim.master.recorders.refuse_foreign)."""
     try:
         check_out_folder(out)
         check_output(out / TABLE, role="--out: the results table")
@@ -162,7 +168,13 @@ def _check_out(out, settings, names):
         raise SweepError(str(error)) from None
     path = out / SETTINGS
     if path.is_file():
-        before = json.loads(path.read_text())
+        try:
+            before = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError):
+            before = None
+        if not isinstance(before, dict):
+            raise SweepError(f"--out {out}: {path} is not the settings of a sweep (a JSON object): it is not "
+                             "overwritten; move it away or give another --out")
         if before != settings:
             changed = sorted(k for k in settings if before.get(k) != settings[k])
             details = "; ".join(f"{k}: {before.get(k)!r} there, {settings[k]!r} here" for k in changed
@@ -171,11 +183,16 @@ def _check_out(out, settings, names):
                 details += ("; " if details else "") + "the systems' SSD or parameter values differ"
             raise SweepError(f"--out {out} holds another sweep ({details}): give another --out, or the same "
                              "options and systems to resume it")
-    elif (out / TABLE).is_file():
+        return  # this sweep's folder, resumed: its files are the sweep's own
+    if (out / TABLE).is_file():
         others = sorted({row["system"] for row in _table_rows(out / TABLE)} - set(names))
         if others:
             raise SweepError(f"--out {out}: its {TABLE} holds runs of {', '.join(others)}, not a system of this "
                              "sweep (and no sweep.json says what it is): give another --out")
+    try:
+        refuse_foreign(out, OWN_FILES)
+    except OutputError as error:
+        raise SweepError(str(error)) from None
 
 
 def _table_rows(path):
@@ -247,6 +264,11 @@ def _check_traces(traces, systems):
             raise SweepError(f"the traces of {system.name}: {error}") from None
 
 
+def _trace_name(system, index, traces):
+    """traces/<system>-run<index>.<format>: a kept run's file, relative to the --out folder."""
+    return f"{TRACES}/{system}-run{index:06d}.{traces.file_format}"
+
+
 def _write_trace(table, path, system, traces):
     """A kept run's full table as the results file `auv-cosim run` writes with the same options."""
     every = [n for n in table.dtype.names if n != "time"]
@@ -285,11 +307,15 @@ def sweep(systems, vary=(), sampling="factorial", runs=1, seed=0, stop_time=None
     _check_traces(traces, checked)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    record_written(out, [out / name for name in OWN_FILES])  # before they are written: a resumed sweep owns them
     table = ResultsTable(out / TABLE, {v.name: v.type for v in varies}, columns, [s.name for s in checked])
     (out / SETTINGS).write_text(json.dumps(settings, indent=1) + "\n")
     todo = [(s, sample) for s in checked for sample in drawn if not table.done(s.name, sample.index)]
     skipped = len(checked) * len(drawn) - len(todo)
     kept = {(s.name, sample.index) for s, sample in todo[:keep_traces]}
+    trace_files = [out / _trace_name(name, index, traces) for name, index in sorted(kept)]
+    refuse_foreign(out, [path.relative_to(out).as_posix() for path in trace_files])
+    record_written(out, trace_files)
     if todo:
         try:
             with Engine(workers, scheduler) as engine:
@@ -322,8 +348,7 @@ def _record(table, outcome, sample, varies, columns, out, system, traces):
     if outcome.result:
         row.update(outcome.result)
     if outcome.table is not None:
-        _write_trace(outcome.table, out / TRACES / f"{system.name}-run{index:06d}.{traces.file_format}", system,
-                     traces)
+        _write_trace(outcome.table, out / _trace_name(system.name, index, traces), system, traces)
     table.add(row)
 
 
