@@ -104,7 +104,8 @@ def _edit_options(command):
     command.add_argument("--strict", action="store_true", help="refuse a replacing FMU that lacks a connected "
                          "input instead of dropping the connection")
     command.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
-                         help="start value of a parameter, type- and range-checked (repeatable)")
+                         help="start value of a parameter, or of an input no connection feeds, type- and range-checked "
+                              "(repeatable)")
     command.add_argument("--insert", action="append", default=[], metavar="NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR",
                          help="put this FMU on the connection START -> END, through its input and output "
                               "(repeatable)")
@@ -220,7 +221,8 @@ def _check_parser(commands):
     check.add_argument("--map", action="append", default=[], metavar="CONNECTOR=VARIABLE",
                        help="the FMU's variable that plays a controller connector (x1, x_r3, u, ...) (repeatable)")
     check.add_argument("--set", action="append", default=[], metavar="VARIABLE=VALUE",
-                       help="start value of one of the FMU's parameters (repeatable)")
+                       help="start value of one of the FMU's parameters, or of an input of it that no connection feeds, "
+                            "type- and range-checked (repeatable)")
     check.add_argument("--limit", action="append", default=[], metavar="CRITERION=VALUE",
                        help="another limit for a criterion (tracking_rms, u_max, time_on_stop, u_variation, settling)")
     check.add_argument("--junit", type=Path, help="write JUnit XML: one testcase per scenario and criterion")

@@ -3,10 +3,11 @@ and what editing a system and its pre-run checks add to a run.
 
     python benchmarks/bench_check.py [--fmus fmus] [--workers N] [--stop-time T] [--repeats R]
 
-check: wall time of `auv-cosim check` (the command, in a child process, as a CI job runs it: Dask start-up,
-the edited archives, 15 runs plus the determinism repeat, the FMU self-checks, the worst run again, JUnit
-and summary) of the native StaSmc (fmus/native/StaSmc.fmu, the diving plane) and of the pythonfmu template
-docs/templates/pythonfmu/controller.py (the steering plane, built here), side by side.
+check: wall time of `auv-cosim check` (the command, in a child process, as the CI recipe runs it, with --junit and
+--out: Dask start-up, the edited archives, 15 runs plus the determinism repeat, the FMU self-checks, the worst run
+again for the summary's plot, JUnit and summary) of the native StaSmc (fmus/native/StaSmc.fmu, the diving plane)
+and of the pythonfmu template docs/templates/pythonfmu/controller.py (the steering plane, built here), side by
+side, each with the machine's 1-minute load average before and after it (the machine is shared).
 Targets (issue 21): native within 60 s, pythonfmu within 3 min, on this 2-core machine.
 
 edits: auv_cosim.ssp_format.edits.edit_system of auv-fast2-sta-fins (native) with the template in place of the steering
@@ -14,6 +15,7 @@ controller and two --set, the fastest of R runs, against the wall time of a 100 
 (auv_cosim.master.simulate), side by side. Target: the edits add under 0.5 s to a run.
 """
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -34,15 +36,16 @@ def _template_fmu(folder):
 
 def _check_wall(fmu, plane, fmus, workers, stop_time, folder, waive=()):
     command = [sys.executable, "-m", "auv_cosim.cli", "check", str(fmu), "--plane", plane, "--fmus", str(fmus),
-               "--junit", str(Path(folder) / f"{Path(fmu).stem}.xml")]
+               "--junit", str(Path(folder) / f"{Path(fmu).stem}.xml"), "--out", str(Path(folder) / Path(fmu).stem)]
     command += ["--workers", str(workers)] if workers else []
     command += ["--stop-time", str(stop_time)] if stop_time else []
     for name in waive:
         command += ["--waive", name]
+    load = os.getloadavg()[0]
     began = time.perf_counter()
     result = subprocess.run(command, capture_output=True, text=True)
     wall = time.perf_counter() - began
-    return wall, result.returncode, (result.stdout.strip().splitlines() or [""])[-1]
+    return wall, result.returncode, (result.stdout.strip().splitlines() or [""])[-1], (load, os.getloadavg()[0])
 
 
 def _edit_overhead(fmus, fmu, repeats, folder):
@@ -75,10 +78,10 @@ def main():
         python = _check_wall(template, "steering", args.fmus, args.workers, args.stop_time, folder,
                              ("validate_fmu", "calling_sequence"))
         edit, run = _edit_overhead(args.fmus, template, args.repeats, folder)
-    print(f"{'check of':24s} {'wall [s]':>9s} {'target [s]':>10s} {'exit':>4s}  last line")
-    for label, (wall, code, line), target in (("native StaSmc (diving)", native, 60.0),
-                                              ("pythonfmu template", python, 180.0)):
-        print(f"{label:24s} {wall:9.1f} {target:10.0f} {code:4d}  {line}")
+    print(f"{'check of':24s} {'wall [s]':>9s} {'target [s]':>10s} {'exit':>4s} {'load before/after':>17s}  last line")
+    for label, (wall, code, line, load), target in (("native StaSmc (diving)", native, 60.0),
+                                                    ("pythonfmu template", python, 180.0)):
+        print(f"{label:24s} {wall:9.1f} {target:10.0f} {code:4d} {load[0]:8.1f}/{load[1]:<8.1f}  {line}")
     print(f"edits + pre-run checks: {edit:.3f} s (target < 0.5 s) beside a 100 s run of auv-fast2-sta-fins: "
           f"{run:.2f} s ({edit / run:.1%} of it)")
 

@@ -225,11 +225,15 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
 def load_slaves(structure, unzipped, log):
     """The components as Slaves of their extracted FMUs (not instantiated), every connector and binding checked."""
     slaves = [Slave(component, unzipped[component.source], log) for component in structure.components]
+    fed = {(c.end_element, c.end_connector): f"{c.start_element}.{c.start_connector}" for c in structure.connections}
     for slave in slaves:
         slave.siblings = [other for other in slaves if other.source == slave.source]
         slave.check_connectors()
         for parameter in slave.component.parameters:  # every binding checked before any FMU is loaded
-            slave.parameter_variable(parameter)
+            if slave.parameter_variable(parameter).causality == "input" and (slave.name, parameter.name) in fed:
+                raise SspError(f"{slave.label}: input {parameter.name!r} is bound ({parameter.origin}) but fed by "
+                               f"{fed[(slave.name, parameter.name)]}, which sets it before every step: the bound "
+                               "start value would never act")
     return slaves
 
 

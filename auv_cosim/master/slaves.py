@@ -194,8 +194,9 @@ class Slave:
         self.get_boolean = _raw(self.fmu, "fmi2GetBoolean", _c_status_call)
 
     def parameter_variable(self, parameter):
-        """The FMU variable a parameter binding sets: it must be a parameter of a matching type."""
-        variable = self.variable(parameter.name, ("parameter",), f"parameter ({parameter.origin})")
+        """The FMU variable a parameter binding sets: a parameter, or an input's start value (an input connected to
+        nothing keeps it for the whole run), of a matching type."""
+        variable = self.variable(parameter.name, ("parameter", "input"), f"parameter ({parameter.origin})")
         if variable.type not in SSV_TO_FMI[parameter.type]:
             raise SspError(f"{self.label}: parameter {parameter.name!r} is {variable.type} in the FMU but bound as "
                            f"{parameter.type} ({parameter.origin})")

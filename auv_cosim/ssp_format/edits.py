@@ -178,6 +178,9 @@ def _user_model_description(path, what):
     return md
 
 
+SETTABLE = ("parameter", "input")  # the causalities --set gives a start value (an input: one connected to nothing)
+
+
 def _close(name, candidates):
     found = difflib.get_close_matches(name, candidates, n=3, cutoff=0.5)
     return f"did you mean {', '.join(found)}?" if found else f"known: {', '.join(candidates) or 'none'}"
@@ -411,11 +414,18 @@ class _Editor:
         variables = self._variables(component)
         if variables is None:
             return
-        parameters = [n for n, v in variables.items() if v.causality == "parameter"]
+        settable = [n for n, v in variables.items() if v.causality in SETTABLE]
         variable = variables.get(name)
-        if variable is None or variable.causality != "parameter":
-            found = "is no variable" if variable is None else f"is {variable.causality}, not a parameter"
-            self.problems.append(f"{what}: {name!r} {found} of {component!r} ({_close(name, parameters)})")
+        if variable is None or variable.causality not in SETTABLE:
+            found = "is no variable" if variable is None else f"is {variable.causality}, not a parameter or input"
+            self.problems.append(f"{what}: {name!r} {found} of {component!r} ({_close(name, settable)})")
+            return
+        feeds = [f"{c.get('startElement')}.{c.get('startConnector')}" for c in self.connections
+                 if c.get("endElement") == component and c.get("endConnector") == name]
+        if feeds:
+            self.problems.append(f"{what}: input {name!r} of {component!r} is fed by {', '.join(feeds)}, which sets it "
+                                 "before every step: a start value would never act (only an input connected to "
+                                 "nothing keeps one)")
             return
         try:
             typed = start_value(variable, value, what)

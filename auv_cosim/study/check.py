@@ -215,10 +215,12 @@ def _runs(engine, archives, plane, command, scenarios, stop_time, repeat_first):
     """{key: Outcome} of the scenarios' runs on the engine (and the first again, keyed ("repeat", name))."""
     from auv_cosim.study.sweep.worker import Job
 
-    work = []
+    work, structures = [], {}  # each archive read once (its FMUs' model descriptions parsed once), not per scenario
     for k, scenario in enumerate(scenarios):
         archive = archives[scenario.current]
-        structure = read_ssp(archive)
+        if archive not in structures:
+            structures[archive] = read_ssp(archive)
+        structure = structures[archive]
         stop = structure.stop_time if stop_time is None else stop_time
         reduce = functools.partial(measure, plane, command, BASE.format(current=scenario.current),
                                    structure.step_size, stop)
@@ -372,10 +374,12 @@ def _self_checks(fmu, outcomes, scenarios):
 
 
 def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits=(), fmus_dir="fmus/native",
-              workers=None, against=None, waive=()):
+              workers=None, against=None, waive=(), worst_table=True, engine=None):
     """The CheckResult of the user's controller FMU on plane; SspError for bad input (before any run).
-    waive: self-checks (SELF_CHECKS) whose failure is reported but does not fail the check."""
-    from auv_cosim.study.sweep.engine import Engine
+    waive: self-checks (SELF_CHECKS) whose failure is reported but does not fail the check. worst_table: run the
+    worst scenario again for its table (the summary's plot; False leaves CheckResult.worst's table None). engine:
+    a started auv_cosim.study.sweep.engine.Engine to run on (several checks sharing its workers), else one of
+    workers is started and stopped here."""
 
     unknown = [name for name in waive if name not in SELF_CHECKS]
     if unknown:
@@ -391,9 +395,9 @@ def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits
     with tempfile.TemporaryDirectory(prefix="auvcosim_check_") as folder:
         archives = _edited_archives(fmu, plane, chosen, fmus_dir, folder, maps, sets)
         shipped = _shipped(fmus_dir, archives, against) if against else None
-        with Engine(workers=workers) as engine:
-            outcomes = _runs(engine, archives, plane, command, chosen, stop_time, repeat_first=True)
-            theirs = _runs(engine, shipped, plane, f"{plane}.u", chosen, stop_time, False) if against else {}
+        with _engine(engine, workers) as running:
+            outcomes = _runs(running, archives, plane, command, chosen, stop_time, repeat_first=True)
+            theirs = _runs(running, shipped, plane, f"{plane}.u", chosen, stop_time, False) if against else {}
         verdicts, worst, worst_ratio = [], None, -1.0
         for scenario in chosen:
             outcome = outcomes[scenario.name]
@@ -410,8 +414,37 @@ def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits
             outcome = theirs[scenario.name]
             theirs_verdicts += judge(scenario.name, outcome.result, limit_values,
                                      None if outcome.status == "ok" else outcome.error)
-        worst_table = _worst_table(archives[worst.current], worst, stop_time) if worst else None
-    return CheckResult(verdicts, theirs_verdicts, (worst, worst_table))
+        table = _worst_table(archives[worst.current], worst, stop_time) if worst and worst_table else None
+    return CheckResult(verdicts, theirs_verdicts, (worst, table))
+
+
+def _engine(engine, workers):
+    """A context giving the engine to run on: the caller's (left running), or a new one of workers."""
+    import contextlib
+
+    from auv_cosim.study.sweep.engine import Engine
+
+    return contextlib.nullcontext(engine) if engine is not None else Engine(workers=workers)
+
+
+SHIPPED = {"StaSmc": "sta", "SignDoSmc": "signdo", "UdeSmc": "ude", "LqiController": "lqi"}  # FMU: its systems' name
+
+
+def shipped_design(fmus_dir, fmu, plane, current="fast2"):
+    """[(VARIABLE, VALUE)] for --set: the -fins design of the shipped controller fmu (a key of SHIPPED) on plane, its
+    parameters as the shipped auv-<current>-<controller>-fins system binds them (check's base system binds the
+    STA-SMC's, whose names the other controllers partly share)."""
+    archive = Path(fmus_dir) / f"auv-{current}-{SHIPPED[fmu]}-fins.ssp"
+    if not archive.is_file():
+        raise SspError(f"no {archive} (run 'auv-cosim build')")
+    return [(p.name, _text(p.value)) for p in read_ssp(archive).component(plane).parameters]
+
+
+def _text(value):
+    """A bound value as --set reads it (a Real to its last digit)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, float) else str(value)
 
 
 def _shipped(fmus_dir, archives, against):
@@ -528,7 +561,7 @@ def check_cli(args):
     maps = [_pair(t, "--map", "CONNECTOR=VARIABLE") for t in args.map]
     sets = [_pair(t, "--set", "VARIABLE=VALUE") for t in args.set]
     result = run_check(fmu, args.plane, args.scenarios, args.stop_time, maps, sets, args.limit, args.fmus,
-                       args.workers, args.against, args.waive)
+                       args.workers, args.against, args.waive, worst_table=args.out is not None)
     if args.junit:
         print(junit_xml(result, args.junit))
     if args.out:

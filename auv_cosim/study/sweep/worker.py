@@ -9,8 +9,9 @@ takes its own Session from the plugin's pool, so two tasks never share an instan
 --nthreads 1, the recommended setting, there is one Session per system and worker).
 
 Rules measured in docs/design/sweeps-on-dask.md section 3: pythonfmu imports an FMU's
-slave module once per process and the first import wins, so a worker never runs two builds
-of one FMU (refused here by its GUID: restart the workers after a rebuild); FMU objects are
+slave module once per process and the first import wins, so a worker never runs two pythonfmu
+builds importing one module (refused here by their GUIDs: restart the workers after a rebuild; a native
+FMU imports no module and may run beside a pythonfmu FMU of the same name); FMU objects are
 ctypes handles and never leave the process; the task functions live in this installed module.
 """
 import os
@@ -25,7 +26,7 @@ from distributed import WorkerPlugin, get_worker
 
 from auv_cosim.master.session import Session
 
-_BUILDS = {}  # modelName -> GUID of the build this process loaded (one build per FMU and process)
+_BUILDS = {}  # pythonfmu slave module -> (modelName, GUID) of the build this process loaded (one build per module)
 _BUILDS_LOCK = threading.Lock()
 
 
@@ -62,16 +63,27 @@ class BuildConflict(RuntimeError):
     """A worker asked to load a second build of an FMU whose first build it already runs."""
 
 
+def _slave_module(slave):
+    """The Python module a pythonfmu FMU imports into the process (its resources/slavemodule.txt), or None for an
+    FMU that runs no Python (a native one: its library is loaded from its own extracted folder, no conflict)."""
+    path = Path(slave.unzip_dir) / "resources" / "slavemodule.txt"
+    return path.read_text().strip() if path.is_file() else None
+
+
 def _claim_builds(session):
-    """Record the GUIDs of the session's FMUs; BuildConflict if another build of one was loaded before."""
+    """Record the GUIDs of the session's pythonfmu FMUs by the module each imports; BuildConflict if another build
+    importing the same module was loaded before (pythonfmu keeps the first import)."""
     with _BUILDS_LOCK:
         for slave in session.slaves:
+            module = _slave_module(slave)
+            if module is None:
+                continue
             model, guid = slave.md.modelName, slave.md.guid
-            known = _BUILDS.setdefault(model, guid)
+            known_model, known = _BUILDS.setdefault(module, (model, guid))
             if known != guid:
-                raise BuildConflict(f"this worker (pid {os.getpid()}) already runs another build of FMU {model} "
-                                    f"(GUID {known}, now {guid}); pythonfmu keeps the first one loaded: restart the "
-                                    "workers after a rebuild")
+                raise BuildConflict(f"this worker (pid {os.getpid()}) already runs another build of FMU {known_model} "
+                                    f"(GUID {known}, now {guid} of {model}, both importing module {module}); pythonfmu "
+                                    "keeps the first one loaded: restart the workers after a rebuild")
 
 
 class SystemPlugin(WorkerPlugin):
@@ -87,12 +99,17 @@ class SystemPlugin(WorkerPlugin):
         self.path = self.directory / self.label
         self.path.write_bytes(self.archive_bytes)
         self.lock = threading.Lock()
+        self.sessions = []  # teardown closes these, also after a setup that failed
         self.idle = [self._open()]
         self.sessions = list(self.idle)
 
     def _open(self):
         session = Session(self.path)
-        _claim_builds(session)
+        try:
+            _claim_builds(session)
+        except BuildConflict:
+            session.close()
+            raise
         return session
 
     def acquire(self):
