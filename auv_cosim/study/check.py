@@ -41,6 +41,7 @@ import functools
 import hashlib
 import math
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -354,15 +355,21 @@ def _probes(fmu):
     return verdicts
 
 
-def _self_checks(fmu, outcomes, scenarios):
+def _validation(fmu):
+    """The verdict of fmpy's validate_fmu (pure Python, about 1-2 s for its structured-name grammar: run_check runs it
+    in a thread while the Dask workers run the scenarios)."""
     from fmpy.validation import validate_fmu
 
     try:
         problems = validate_fmu(str(fmu))
     except Exception as error:  # fmpy raises for a model description its schema refuses
         problems = [" ".join(str(error).split())]
-    verdicts = [Verdict("fmu", "validate_fmu", float(len(problems)), 0.0, not problems,
-                        "fmpy validate_fmu: " + ("; ".join(problems) if problems else "no problem"))]
+    return Verdict("fmu", "validate_fmu", float(len(problems)), 0.0, not problems,
+                   "fmpy validate_fmu: " + ("; ".join(problems) if problems else "no problem"))
+
+
+def _self_checks(fmu, validation, outcomes, scenarios):
+    verdicts = [validation]
     verdicts += _probes(fmu)
     first, again = outcomes.get(scenarios[0].name), outcomes.get(("repeat", scenarios[0].name))
     if first is not None and again is not None and first.status == again.status == "ok":
@@ -395,9 +402,11 @@ def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits
     with tempfile.TemporaryDirectory(prefix="auvcosim_check_") as folder:
         archives = _edited_archives(fmu, plane, chosen, fmus_dir, folder, maps, sets)
         shipped = _shipped(fmus_dir, archives, against) if against else None
-        with _engine(engine, workers) as running:
+        with _engine(engine, workers) as running, ThreadPoolExecutor(max_workers=1) as thread:
+            validation = thread.submit(_validation, fmu)  # while the workers run, this process would only wait
             outcomes = _runs(running, archives, plane, command, chosen, stop_time, repeat_first=True)
             theirs = _runs(running, shipped, plane, f"{plane}.u", chosen, stop_time, False) if against else {}
+            validation = validation.result()
         verdicts, worst, worst_ratio = [], None, -1.0
         for scenario in chosen:
             outcome = outcomes[scenario.name]
@@ -406,7 +415,7 @@ def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits
             ratio = math.inf if error else outcome.result.get("tracking_rms", math.inf) / limit_values["tracking_rms"]
             if not ratio <= worst_ratio:
                 worst, worst_ratio = scenario, ratio
-        for verdict in _self_checks(fmu, outcomes, chosen):
+        for verdict in _self_checks(fmu, validation, outcomes, chosen):
             verdict.waived = not verdict.passed and verdict.criterion in waive
             verdicts.append(verdict)
         theirs_verdicts = []
