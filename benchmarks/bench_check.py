@@ -7,7 +7,9 @@ check: wall time of `auv-cosim check` (the command, in a child process, as the C
 --out: Dask start-up, the edited archives, 15 runs plus the determinism repeat, the FMU self-checks, the worst run
 again for the summary's plot, JUnit and summary) of the native StaSmc (fmus/native/StaSmc.fmu, the diving plane)
 and of the pythonfmu template docs/templates/pythonfmu/controller.py (the steering plane, built here), side by
-side, each with the machine's 1-minute load average before and after it (the machine is shared).
+side, each with the CPU seconds it took (the command and its Dask workers: on an idle 2-core machine the wall
+time is about half of it plus what runs serially) and the machine's 1-minute load average before and after it
+(the machine is shared: the wall time grows with the load, the CPU time much less).
 Targets (issue 21): native within 60 s, pythonfmu within 3 min, on this 2-core machine.
 
 edits: auv_cosim.ssp_format.edits.edit_system of auv-fast2-sta-fins (native) with the template in place of the steering
@@ -16,6 +18,7 @@ controller and two --set, the fastest of R runs, against the wall time of a 100 
 """
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -42,10 +45,18 @@ def _check_wall(fmu, plane, fmus, workers, stop_time, folder, waive=()):
     for name in waive:
         command += ["--waive", name]
     load = os.getloadavg()[0]
+    cpu = _children_cpu()
     began = time.perf_counter()
     result = subprocess.run(command, capture_output=True, text=True)
     wall = time.perf_counter() - began
-    return wall, result.returncode, (result.stdout.strip().splitlines() or [""])[-1], (load, os.getloadavg()[0])
+    return (wall, _children_cpu() - cpu, result.returncode, (result.stdout.strip().splitlines() or [""])[-1],
+            (load, os.getloadavg()[0]))
+
+
+def _children_cpu():
+    """CPU seconds (user + sys) of the finished child processes and theirs (the command, its Dask nanny and workers)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _edit_overhead(fmus, fmu, repeats, folder):
@@ -78,10 +89,11 @@ def main():
         python = _check_wall(template, "steering", args.fmus, args.workers, args.stop_time, folder,
                              ("validate_fmu", "calling_sequence"))
         edit, run = _edit_overhead(args.fmus, template, args.repeats, folder)
-    print(f"{'check of':24s} {'wall [s]':>9s} {'target [s]':>10s} {'exit':>4s} {'load before/after':>17s}  last line")
-    for label, (wall, code, line, load), target in (("native StaSmc (diving)", native, 60.0),
-                                                    ("pythonfmu template", python, 180.0)):
-        print(f"{label:24s} {wall:9.1f} {target:10.0f} {code:4d} {load[0]:8.1f}/{load[1]:<8.1f}  {line}")
+    print(f"{'check of':24s} {'wall [s]':>9s} {'CPU [s]':>8s} {'target [s]':>10s} {'exit':>4s} "
+          f"{'load before/after':>17s}  last line")
+    for label, (wall, cpu, code, line, load), target in (("native StaSmc (diving)", native, 60.0),
+                                                         ("pythonfmu template", python, 180.0)):
+        print(f"{label:24s} {wall:9.1f} {cpu:8.1f} {target:10.0f} {code:4d} {load[0]:8.1f}/{load[1]:<8.1f}  {line}")
     print(f"edits + pre-run checks: {edit:.3f} s (target < 0.5 s) beside a 100 s run of auv-fast2-sta-fins: "
           f"{run:.2f} s ({edit / run:.1%} of it)")
 

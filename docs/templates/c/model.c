@@ -43,9 +43,9 @@ static const VariableInfo variables[VARIABLE_COUNT] = {
     PARAMETER(A31, 0.0, "1", CHECK_FINITE), PARAMETER(A32, 0.0, "1", CHECK_FINITE), PARAMETER(A33, 0.0, "1", CHECK_FINITE),
     PARAMETER(B1, 0.0, "1", CHECK_FINITE), PARAMETER(B2, 0.0, "1", CHECK_FINITE), PARAMETER(B3, 1.0, "1", CHECK_FINITE),
     PARAMETER(S1, 0.0, "1", CHECK_FINITE), PARAMETER(S2, 0.0, "1", CHECK_FINITE), PARAMETER(S3, 1.0, "1", CHECK_FINITE),
-    PARAMETER(K, 0.5, "1/s", CHECK_FINITE),          /* the rate sigma decays at */
+    PARAMETER(K, 0.5, "1/s", CHECK_FINITE),         /* the rate sigma decays at */
     PARAMETER(Ki, 0.5, "1/s2", CHECK_FINITE),       /* the integral's gain */
-    PARAMETER(u_limit, 0.349, "1", CHECK_POSITIVE),   /* rad: the fins' limit (20 deg) */
+    PARAMETER(u_limit, 0.349, "1", CHECK_POSITIVE), /* rad: the fins' limit (20 deg); unit "1" as the systems bind it */
     INPUT(x1), INPUT(x2), INPUT(x3), INPUT(x_r1), INPUT(x_r2), INPUT(x_r3), INPUT(dx_r1), INPUT(dx_r2), INPUT(dx_r3),
     {"u", VR_u, TYPE_REAL, CAUSALITY_OUTPUT, 0, 0.0, 0, NULL, "rad", CHECK_NONE, 0.0, 0.0, NULL, NULL, 0},
 };
