@@ -60,7 +60,8 @@ def main():
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     args = parser.parse_args()
     kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
-    with tempfile.TemporaryDirectory(prefix="auvcosim_check_shipped_") as folder, Engine(workers=args.workers) as engine:
+    with tempfile.TemporaryDirectory(prefix="auvcosim_check_shipped_") as folder, \
+            Engine(workers=args.workers) as engine:
         template = build_c_template(folder)
         for label, fmu, plane, sets, waive in cases(args.fmus, kinds, template):
             began = time.perf_counter()

@@ -6,7 +6,6 @@ Cost: the matrix here is reduced to the fastest current's nominal scenario (fast
 native controllers 10 s, the pythonfmu ones 3 s, whose numbers must equal their native twins' at 3 s), on one
 shared Dask worker; benchmarks/check_shipped.py runs every shipped controller over the full default matrix
 (15 scenarios of 100 s)."""
-import math
 import shutil
 import subprocess
 import xml.etree.ElementTree as ET
@@ -18,7 +17,7 @@ import pytest
 from auv_cosim.fmi import calling_sequence
 from auv_cosim.master import simulate
 from auv_cosim.ssp_format.edits import Edits
-from auv_cosim.study.check import SELF_CHECKS, SHIPPED, run_check, shipped_design
+from auv_cosim.study.check import SELF_CHECKS, SHIPPED, measure, run_check, shipped_design
 from auv_cosim.study.sweep.engine import Engine
 from tests.native_support import native_folder
 
@@ -154,19 +153,26 @@ def test_every_shipped_native_controller_with_its_fins_design(fmus, engine, cont
 @pytest.mark.parametrize("controller", tuple(SHIPPED))
 def test_every_shipped_pythonfmu_controller_measures_as_its_native_twin(fmus, engine, controller, plane):
     """Each pythonfmu controller of fmus/, with its -fins design, passes the self-checks a pythonfmu FMU can pass
-    (the two PYTHONFMU_WAIVERS reported, not counted) and measures on every criterion what its native twin does
-    (the native FMUs compute the same numbers, docs/native.md), over a short run."""
+    (the two PYTHONFMU_WAIVERS reported, not counted) and measures on every criterion exactly what its native twin
+    measures on the same scenario (the native FMUs compute the same numbers, docs/native.md), over a short run; the
+    twin runs in this process (auv_cosim.master.simulate of the same edits, measured by check's own measure). The
+    pythonfmu StaSmc runs beside the base system's native StaSmc on the other plane: one worker loads both (a native
+    FMU imports no Python)."""
     design = shipped_design(fmus / "native", controller, plane)
     python = run_check(fmus / f"{controller}.fmu", plane, ["fast2-nominal"], PYTHONFMU_STOP, sets=design,
                        fmus_dir=fmus / "native", engine=engine, waive=PYTHONFMU_WAIVERS, worst_table=False)
-    native = run_check(fmus / "native" / f"{controller}.fmu", plane, ["fast2-nominal"], PYTHONFMU_STOP, sets=design,
-                       fmus_dir=fmus / "native", engine=engine, worst_table=False)
-    python_verdicts, native_verdicts = _verdicts(python), _verdicts(native)
+    verdicts = _verdicts(python)
     assert {v.criterion for v in python.verdicts if v.waived} <= set(PYTHONFMU_WAIVERS)
-    assert python_verdicts[("fmu", "deterministic")].passed and python_verdicts[("fmu", "state_restore")].passed
-    for key, verdict in native_verdicts.items():
-        if key[0] == "fmu":
+    assert verdicts[("fmu", "deterministic")].passed and verdicts[("fmu", "state_restore")].passed
+    twin = Edits(replace={plane: str(fmus / "native" / f"{controller}.fmu")},
+                 set={**{f"{plane}.{name}": value for name, value in design}, "plant.uncertainty": "0.0",
+                      "plant.uncertainty_seed": "0"})
+    table = simulate(fmus / "native" / "auv-fast2-sta-fins.ssp", stop_time=PYTHONFMU_STOP, edits=twin)
+    native = measure(plane, f"{plane}.u", "auv-fast2-sta-fins", 1e-3, PYTHONFMU_STOP, table)
+    assert native["finite"] == 1.0
+    for name, value in native.items():
+        if name in ("digest", "finite", "fmi") or value is None:
             continue
-        theirs = python_verdicts[key]
-        assert theirs.passed == verdict.passed, (key, theirs.message, verdict.message)
-        assert theirs.value == verdict.value or (math.isnan(theirs.value) and math.isnan(verdict.value)), key
+        verdict = verdicts[("fast2-nominal", name)]
+        assert verdict.value == value, (name, verdict.message, value)
+    assert verdicts[("fast2-nominal", "fmi")].passed and verdicts[("fast2-nominal", "finite")].passed
