@@ -4,6 +4,8 @@ FMI 3.0 names it), and where they come from.
 - auv-cosim's own (MIT): LICENSE at the top of a clone, in an installed wheel's .dist-info/licenses/;
 - the FMI 2.0 headers' (2-clause BSD, Modelica Association): auv_cosim/fmi/c/LICENSE.txt beside the headers, which
   every FMU binary is compiled with (the native FMUs also ship them as sources);
+- the FMI 3.0 headers' (2-clause BSD, Modelica Association): auv_cosim/fmi/c/LICENSE-fmi3.txt, in the FMI 3.0 FMUs
+  (auv_cosim.builder.fmi3), which are compiled with them and ship them as sources;
 - pythonfmu's (MIT), in the FMUs pythonfmu builds: they carry its Python package and its binary.
 """
 import importlib.metadata
@@ -44,10 +46,18 @@ def fmi_headers_licence():
     return (importlib.resources.files("auv_cosim.fmi") / "c" / "LICENSE.txt").read_text(encoding="utf-8")
 
 
-def licence_entries(pythonfmu):
-    """{archive name: text} of the licences an FMU ships; pythonfmu: the FMU is built by pythonfmu."""
+def fmi3_headers_licence():
+    """The licence of the FMI 3.0 headers (auv_cosim/fmi/c/LICENSE-fmi3.txt)."""
+    return (importlib.resources.files("auv_cosim.fmi") / "c" / "LICENSE-fmi3.txt").read_text(encoding="utf-8")
+
+
+def licence_entries(pythonfmu, fmi3=False):
+    """{archive name: text} of the licences an FMU ships; pythonfmu: the FMU is built by pythonfmu; fmi3: an
+    FMI 3.0 FMU (it ships the FMI 3.0 headers too)."""
     entries = {f"{LICENSE_FOLDER}/auv-cosim-MIT.txt": project_licence(),
                f"{LICENSE_FOLDER}/fmi2-headers-BSD-2-Clause.txt": fmi_headers_licence()}
+    if fmi3:
+        entries[f"{LICENSE_FOLDER}/fmi3-headers-BSD-2-Clause.txt"] = fmi3_headers_licence()
     if pythonfmu:
         text = _distribution_licence("pythonfmu")
         if text is None:
