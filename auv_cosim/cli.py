@@ -67,6 +67,7 @@ def _scheduler(address):
 
 
 def _build(args):
+    from auv_cosim.builder.fmi3 import build_fmi3
     from auv_cosim.builder.fmus import build_all
     from auv_cosim.builder.native import build_native
     from auv_cosim.builder.system_fmus import build_system_fmus
@@ -81,6 +82,8 @@ def _build(args):
     for path in build_native(args.out / "native", args.out):  # the native FMUs and their systems
         print(path)
     for path in build_system_fmus(args.out / "native"):  # each native system as one FMU too
+        print(path)
+    for path in build_fmi3(args.out / "fmi3"):  # every native component as an FMI 3.0 FMU too
         print(path)
 
 
@@ -381,7 +384,7 @@ def parser():
     main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
     commands = main.add_subparsers(dest="command", required=True)
     build = commands.add_parser("build", help="build every FMU, every .ssp archive, each system as one FMU, and the native FMUs and their "
-                                "systems (<out>/native)")
+                                "systems (<out>/native), and every native component as an FMI 3.0 FMU (<out>/fmi3)")
     build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     build.set_defaults(handler=_build)
     listing = commands.add_parser("list", help="list the systems with a one-line description")

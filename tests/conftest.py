@@ -6,6 +6,7 @@ import tempfile
 import pytest
 
 from auv_cosim import cli
+from auv_cosim.builder.fmi3 import build_fmi3
 from auv_cosim.builder.fmus import build_all
 from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.ssp.writer import write_archives
@@ -42,6 +43,12 @@ def fmu_dir(tmp_path_factory):
 def native_fmu_dir(fmu_dir):
     """<fmu_dir>/native: every native FMU and the native variant of every system whose FMUs all have one."""
     return native_folder(fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmu_dir(tmp_path_factory):
+    """A folder holding the FMI 3.0 FMU of every component with a native model (auv_cosim.builder.fmi3)."""
+    return built_once(session_folder(tmp_path_factory) / "fmi3", build_fmi3)
 
 
 @pytest.fixture(scope="session")
