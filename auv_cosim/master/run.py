@@ -72,7 +72,8 @@ import numpy as np
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
 from auv_cosim.master.plan import OutputGrid, Plan, column_name, grid, outputs_wanted
 from auv_cosim.master.recorders import RunInfo, TableRecorder, check_output, recorder_for
-from auv_cosim.master.slaves import Log, Slave
+from auv_cosim.master.fmi3_slave import slave_for
+from auv_cosim.master.slaves import Log
 from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
 from auv_cosim.stop_signals import StopRequests
 from auv_cosim.ssp_format.archive import extract_fmu, open_archive
@@ -224,7 +225,7 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
 
 def load_slaves(structure, unzipped, log):
     """The components as Slaves of their extracted FMUs (not instantiated), every connector and binding checked."""
-    slaves = [Slave(component, unzipped[component.source], log) for component in structure.components]
+    slaves = [slave_for(component, unzipped[component.source], log) for component in structure.components]
     for slave in slaves:
         slave.siblings = [other for other in slaves if other.source == slave.source]
         slave.check_connectors()

@@ -116,10 +116,7 @@ class Slave:
         self.source = component.source
         self.component = component
         self.log = log
-        md = read_model_description(str(unzip_dir), validate=False)
-        if md.fmiVersion != "2.0":
-            raise SspError(f"component {self.name!r} ({Path(self.source).name}): FMI {md.fmiVersion} FMUs are not "
-                           "supported (FMI 2.0 only)")
+        md = self.model_description(unzip_dir)
         if md.coSimulation is None:
             raise SspError(f"component {self.name!r} ({Path(self.source).name}) does not support co-simulation")
         self.variables = {v.name: v for v in md.modelVariables}
@@ -130,6 +127,14 @@ class Slave:
         self.initialized = False
         self.siblings = [self]  # the instances sharing this FMU's library: an fmi2Fatal ends them all
         self.fatal = False
+
+    def model_description(self, unzip_dir):
+        """fmpy's ModelDescription of the FMU; SspError unless FMI 2.0 (FMI 3.0: auv_cosim.master.fmi3_slave)."""
+        md = read_model_description(str(unzip_dir), validate=False)
+        if md.fmiVersion != "2.0":
+            raise SspError(f"component {self.name!r} ({Path(self.source).name}): FMI {md.fmiVersion} FMUs are not "
+                           "supported (FMI 2.0 and 3.0 only)")
+        return md
 
     @property
     def label(self):

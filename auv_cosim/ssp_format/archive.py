@@ -36,6 +36,8 @@ from pathlib import Path
 
 from lxml import etree
 
+from auv_cosim.ssp_format.fmi_versions import binary_platform, in_fmi2_terms
+
 MiB = 2**20
 MAX_UNPACKED = 1024 * MiB  # bytes [B]: the most one opened archive may unpack in total (declared or counted)
 MAX_RATIO = 100  # unpacked bytes per packed byte, 1 to inf: the most an archive may unpack ...
@@ -318,10 +320,11 @@ def _read_model_description(path, what):
     from fmpy import read_model_description
 
     try:
-        return read_model_description(path, validate=False)
+        md = read_model_description(path, validate=False)
     except Exception as error:  # fmpy raises what its parser meets: one line naming the file instead
         raise SspError(f"{what}: {MODEL_DESCRIPTION} is not a model description fmpy can read: "
                        f"{_one_line(error)}") from None
+    return in_fmi2_terms(md)  # an FMI 3.0 FMU's Float64 and Int32 as SSP's Real and Integer
 
 
 def check_fmu_files(folder, what):
@@ -339,6 +342,7 @@ def check_fmu_files(folder, what):
     if not MODEL_IDENTIFIER.fullmatch(identifier or ""):
         raise SspError(f"{what}: modelIdentifier {identifier!r} is not a plain file name (letters, digits, '_', '-', "
                        "'.', not '..'): its binary would be loaded from outside binaries/<platform>/ of the FMU")
-    binary = Path(folder) / "binaries" / fmpy.platform / f"{identifier}{fmpy.sharedLibraryExtension}"
+    platform = binary_platform(md)
+    binary = Path(folder) / "binaries" / platform / f"{identifier}{fmpy.sharedLibraryExtension}"
     if not binary.is_file():
-        raise SspError(f"{what} has no binary for this platform (binaries/{fmpy.platform}/{binary.name})")
+        raise SspError(f"{what} has no binary for this platform (binaries/{platform}/{binary.name})")

@@ -40,7 +40,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from auv_cosim.ssp_format import units
+from auv_cosim.ssp_format import fmi_versions, units
 from auv_cosim.ssp_format.archive import (MODEL_DESCRIPTION, SspError, _read_model_description, checked_entries,
                                    fmu_model_description, open_archive, parse_xml, read_xml)
 from auv_cosim.ssp_format.reader import NS, SSD_NAME, _float, _int, read_ssp
@@ -138,8 +138,8 @@ class _Fmu:
         except SspError as error:
             problems.append(str(error))
             return
-        if self.md.fmiVersion != "2.0":
-            problems.append(f"{what}: {self.path.name} is an FMI {self.md.fmiVersion} FMU; FMI 2.0 only")
+        if not fmi_versions.supported(self.md):
+            problems.append(f"{what}: {self.path.name} is an FMI {self.md.fmiVersion} FMU; FMI 2.0 and 3.0 only")
         elif self.md.coSimulation is None:
             problems.append(f"{what}: {self.path.name} has no co-simulation interface (model exchange only)")
         self.variables = {v.name: v for v in self.md.modelVariables}
@@ -147,7 +147,7 @@ class _Fmu:
 
     @property
     def usable(self):
-        return self.md is not None and self.md.fmiVersion == "2.0" and self.md.coSimulation is not None
+        return self.md is not None and fmi_versions.supported(self.md) and self.md.coSimulation is not None
 
     def named(self, causalities, kinds=None):
         return [n for n, v in self.variables.items() if v.causality in causalities and (kinds is None or v.type in kinds)]
@@ -172,7 +172,8 @@ def _user_model_description(path, what):
             (Path(folder) / MODEL_DESCRIPTION).write_bytes(fmu.read(MODEL_DESCRIPTION))
             md = _read_model_description(str(Path(folder) / MODEL_DESCRIPTION), label)
         if md.coSimulation is not None:
-            binary = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+            binary = (f"binaries/{fmi_versions.binary_platform(md)}/{md.coSimulation.modelIdentifier}"
+                      f"{fmpy.sharedLibraryExtension}")
             if binary not in fmu.NameToInfo:
                 raise SspError(f"{label} has no binary for this platform ({binary})")
     return md
