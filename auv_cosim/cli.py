@@ -83,7 +83,7 @@ def _build(args):
         print(path)
     for path in build_system_fmus(args.out / "native"):  # each native system as one FMU too
         print(path)
-    for path in build_fmi3(args.out / "fmi3"):  # every native component as an FMI 3.0 FMU too
+    for path in build_fmi3(args.out / "fmi3", systems_from=args.out / "native"):  # FMI 3.0 FMUs and systems
         print(path)
 
 
@@ -384,7 +384,7 @@ def parser():
     main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
     commands = main.add_subparsers(dest="command", required=True)
     build = commands.add_parser("build", help="build every FMU, every .ssp archive, each system as one FMU, and the native FMUs and their "
-                                "systems (<out>/native), and every native component as an FMI 3.0 FMU (<out>/fmi3)")
+                                "systems (<out>/native), and every native component and system as FMI 3.0 FMUs (<out>/fmi3)")
     build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     build.set_defaults(handler=_build)
     listing = commands.add_parser("list", help="list the systems with a one-line description")

@@ -64,3 +64,37 @@ def test_slave_for_picks_by_fmi_version(native_fmu_dir, fmi3_fmu_dir, tmp_path):
     fmi2 = slave_for(Component, extract(str(native_fmu_dir / "SignDoSmc.fmu"), str(tmp_path / "2")), log)
     assert type(fmi3) is Fmi3Slave and type(fmi2) is Slave
     assert fmi3.variables["u"].type == fmi2.variables["u"].type == "Real"  # Float64, in the SSD's terms
+
+
+def test_check_refuses_an_fmi3_controller_by_name(fmi3_fmu_dir, capsys):
+    """auv-cosim check's own FMI checks are FMI 2.0's: an FMI 3.0 FMU exits 2 in one line, before any run."""
+    code = cli.main(["check", str(fmi3_fmu_dir / "SignDoSmc.fmu"), "--plane", "steering"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert lines[-1] == ("auv-cosim check: SignDoSmc.fmu is an FMI 3.0 FMU: check's own FMI checks are FMI 2.0's, so "
+                         "it judges FMI 2.0 FMUs only (auv-cosim run --replace runs an FMI 3.0 controller)")
+
+
+def test_a_systems_fmi3_variant_runs_with_the_native_numbers(native_fmu_dir, fmi3_fmu_dir, tmp_path):
+    """build_fmi3's system archives (auv-cosim build writes fmus/fmi3/<system>.ssp): every FMU inside is FMI 3.0."""
+    import shutil
+    import zipfile
+
+    from auv_cosim.builder.fmi3 import write_fmi3_archives
+
+    native = tmp_path / "native"
+    native.mkdir()
+    shutil.copy(native_fmu_dir / f"{SYSTEM}.ssp", native)
+    folder = tmp_path / "fmi3"
+    folder.mkdir()
+    for fmu in fmi3_fmu_dir.glob("*.fmu"):
+        shutil.copy(fmu, folder)
+    (archive,) = write_fmi3_archives(folder, native)
+    with zipfile.ZipFile(archive) as ssp:
+        inner = [name for name in ssp.namelist() if name.endswith(".fmu")]
+        assert inner and all(b'fmiVersion="3.0"' in zipfile.ZipFile(ssp.open(name)).read("modelDescription.xml")
+                             for name in inner)
+    fmi3 = simulate(str(archive), stop_time=0.2)
+    fmi2 = simulate(str(native_fmu_dir / f"{SYSTEM}.ssp"), stop_time=0.2)
+    for name in fmi2.dtype.names:
+        assert np.array_equal(fmi3[name].view(np.uint64), fmi2[name].view(np.uint64)), name

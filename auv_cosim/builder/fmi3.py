@@ -14,6 +14,8 @@ script ``fmi3_exports.map`` (only the fmi3 functions are exported), ``sources/``
 ``buildDescription.xml`` (a binary built from it by another tool, fmpy.build for one, exports the FMI 2.0
 layer's functions too, which no FMI 3.0 importer looks for), and the licences of the project and of the
 FMI 2.0 and 3.0 headers. Linux only: mingw-w64's dllexport of the FMI 2.0 functions has no version script.
+Beside the FMUs, build_fmi3 writes each system's FMI 3.0 variant (<system>.ssp, the native archive with the FMI
+3.0 FMUs inside), which our master runs (auv_cosim.master.fmi3_slave).
 """
 import hashlib
 import shutil
@@ -189,9 +191,20 @@ def build_fmi3_fmu(fmu, destination):
     return path
 
 
-def build_fmi3(destination="fmus/fmi3", names=None):
-    """The FMI 3.0 FMU of every component with a native model (or of names) into destination; returns the
-    paths written."""
+def build_fmi3(destination="fmus/fmi3", names=None, systems_from=None):
+    """The FMI 3.0 FMU of every component with a native model (or of names) into destination and, with
+    systems_from (a folder of .ssp archives, e.g. fmus/native), the FMI 3.0 variant of each of its systems
+    whose FMUs all exist here: the same archive with each resources/<FMU>.fmu replaced by the FMI 3.0 one.
+    Returns the paths written (FMUs, then archives)."""
     destination = Path(destination)
     destination.mkdir(parents=True, exist_ok=True)
-    return [build_fmi3_fmu(name, destination) for name in (names or native.native_fmus())]
+    written = [build_fmi3_fmu(name, destination) for name in names or native.native_fmus()]
+    return written + (write_fmi3_archives(destination, systems_from) if systems_from else [])
+
+
+def write_fmi3_archives(folder, systems_from):
+    """folder/<system>.ssp for each archive of systems_from whose FMUs are all in folder (FMI 3.0 FMUs): the same
+    archive with each resources/<FMU>.fmu replaced by folder/<FMU>.fmu. Returns the paths written."""
+    names = {path.stem for path in Path(folder).glob("*.fmu")}
+    return [native.write_native_archive(ssp, folder, folder) for ssp in sorted(Path(systems_from).glob("*.ssp"))
+            if native._fmus_of_archive(ssp) <= names]

@@ -371,6 +371,21 @@ def _self_checks(fmu, outcomes, scenarios):
     return verdicts
 
 
+def _refuse_fmi3(fmu):
+    """The self-checks are FMI 2.0's (its calling sequence, fmpy's FMU2Slave): an FMI 3.0 FMU is refused by name;
+    a file that is no readable FMU is left to the edits' checks, which name what is wrong with it."""
+    from auv_cosim.ssp_format import fmi_versions
+    from auv_cosim.ssp_format.edits import _user_model_description
+
+    try:
+        md = _user_model_description(Path(fmu), "check")
+    except SspError:
+        return
+    if fmi_versions.is_fmi3(md):
+        raise SspError(f"{Path(fmu).name} is an FMI {md.fmiVersion} FMU: check's own FMI checks are FMI 2.0's, so it "
+                       "judges FMI 2.0 FMUs only (auv-cosim run --replace runs an FMI 3.0 controller)")
+
+
 def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits=(), fmus_dir="fmus/native",
               workers=None, against=None, waive=()):
     """The CheckResult of the user's controller FMU on plane; SspError for bad input (before any run).
@@ -385,6 +400,7 @@ def run_check(fmu, plane, scenarios=(), stop_time=None, maps=(), sets=(), limits
         raise SspError(f"--plane {plane!r} is not steering or diving")
     if stop_time is not None and not (math.isfinite(stop_time) and stop_time > 0):
         raise SspError(f"--stop-time {stop_time!r} must be a positive number of seconds")
+    _refuse_fmi3(fmu)
     limit_values = limits_for(plane, limits)
     chosen = chosen_scenarios(scenarios)
     command = f"{plane}.{dict(maps).get('u', 'u')}"
