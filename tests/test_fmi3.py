@@ -236,10 +236,9 @@ def test_only_the_fmi3_functions_are_exported(fmi3_fmu_dir):
     unzipped = extract(str(fmi3_fmu_dir / "StaSmc.fmu"), tempfile.mkdtemp())
     listed = subprocess.run(["nm", "-D", "--defined-only", f"{unzipped}/binaries/x86_64-linux/StaSmc.so"],
                             capture_output=True, text=True, check=True).stdout.split()
-    symbols = [word for word in listed[2::3]]
-    header = (fmi3_fmu_dir / "StaSmc.fmu").parent  # the declared functions, from the shipped header
-    declared = subprocess.run(["unzip", "-p", str(header / "StaSmc.fmu"), "sources/fmi3Functions.h"],
-                              capture_output=True, text=True, check=True).stdout
+    symbols = listed[2::3]  # nm's lines: address, kind, name
+    with zipfile.ZipFile(fmi3_fmu_dir / "StaSmc.fmu") as archive:  # the declared functions, from the shipped header
+        declared = archive.read("sources/fmi3Functions.h").decode()
     expected = sorted({line.split()[-1].rstrip(";") for line in declared.splitlines()
                        if line.startswith("FMI3_Export") and "TYPE" in line})
     assert sorted(symbols) == expected and len(expected) > 60

@@ -276,10 +276,11 @@ static int has_time(const fmi3ValueReference vr[], size_t nvr)
 /* One value at a time, time among them: the FMU's time (the start time in initialisation mode). */
 static fmi3Status get_with_time(Instance *instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[])
 {
-    if (values == NULL || illegal(instance, ALLOWED_fmi2GetReal, "fmi3GetFloat64")) {
-        if (values == NULL)
-            log_error(instance, "%s: fmi3GetFloat64: %zu value references but the value array is NULL",
-                      instance->instance_name, nvr);
+    if (illegal(instance, ALLOWED_fmi2GetReal, "fmi3GetFloat64"))
+        return fmi3Error;
+    if (values == NULL) {
+        log_error(instance, "%s: fmi3GetFloat64: %zu value references but the value array is NULL",
+                  instance->instance_name, nvr);
         return fmi3Error;
     }
     for (size_t i = 0; i < nvr; i++) {
