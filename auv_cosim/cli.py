@@ -67,6 +67,7 @@ def _scheduler(address):
 
 
 def _build(args):
+    from auv_cosim.builder.fmi3 import build_fmi3
     from auv_cosim.builder.fmus import build_all
     from auv_cosim.builder.native import build_native
     from auv_cosim.builder.native_system_fmus import NATIVE_SYSTEM_FOLDER, build_native_system_fmus
@@ -91,6 +92,8 @@ def _build(args):
     for folder in (args.out, args.out / "native"):  # OSP's configuration beside each .ssp (ssp/osp.py)
         for path in write_osp_configs(folder):
             print(path)
+    for path in build_fmi3(args.out / "fmi3", systems_from=args.out / "native"):  # FMI 3.0 FMUs and systems
+        print(path)
 
 
 def _list(args):
@@ -406,7 +409,8 @@ def parser():
     main = argparse.ArgumentParser(prog="auv-cosim", description=__doc__)
     commands = main.add_subparsers(dest="command", required=True)
     build = commands.add_parser("build", help="build every FMU, every .ssp archive, each system as one FMU, the native FMUs and their "
-                                "systems (<out>/native), and each native system as one FMU in C (<out>/native-system)")
+                                "systems (<out>/native), each native system as one FMU in C (<out>/native-system), OSP's "
+                                "configuration beside each archive, and every native component and system as FMI 3.0 FMUs (<out>/fmi3)")
     build.add_argument("--out", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     build.set_defaults(handler=_build)
     listing = commands.add_parser("list", help="list the systems with a one-line description")
