@@ -30,7 +30,8 @@ SHIM_SOURCE = Path(__file__).resolve().parents[1] / "fmi" / "c" / "fmi2_status_s
 RUNTIME_PACKAGES = ("auv_cosim.fmi", "auv_cosim.vehicle", "auv_cosim.plant_fmu", "auv_cosim.controller_fmu")
 
 
-# unit -> FMI 2.0 BaseUnit exponents
+# unit -> FMI 2.0 BaseUnit exponents; None: a unit with no BaseUnit (FMI 2.0.3, section 2.2.2: BaseUnit is
+# optional; its exponents are integers, so the sensors' bias random walks, per sqrt(s), have none)
 BASE_UNITS = {
     "1": {},
     "s": {"s": "1"},
@@ -42,6 +43,10 @@ BASE_UNITS = {
     "rad/s": {"rad": "1", "s": "-1"},
     "rad/s2": {"rad": "1", "s": "-2"},
     "kg/m3": {"kg": "1", "m": "-3"},
+    "m/sqrt(s)": None,
+    "m/s/sqrt(s)": None,
+    "rad/sqrt(s)": None,
+    "rad/s/sqrt(s)": None,
 }
 
 _IMPORT = re.compile(r"^(\s*)from auv_cosim(\.(?:fmi|vehicle|plant_fmu|controller_fmu)(?:\.\w+)*) import ", re.MULTILINE)
@@ -101,7 +106,9 @@ def _complete_model_description(xml_bytes):
         raise BuildError(f"units without a BaseUnit definition: {', '.join(unknown)}")
     definitions = ET.Element("UnitDefinitions")
     for unit in units:
-        ET.SubElement(ET.SubElement(definitions, "Unit", name=unit), "BaseUnit", BASE_UNITS[unit])
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if BASE_UNITS[unit] is not None:
+            ET.SubElement(element, "BaseUnit", BASE_UNITS[unit])
     root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
     structure = root.find("ModelStructure")
     outputs = structure.find("Outputs")

@@ -1,0 +1,1 @@
+"""The AuvSensors FMU: the plane states the controllers read, measured (noise, bias walk, quantisation, latency, sample-and-hold). model.py is the model, fmu.py its FMU description and slave, model.c its C twin."""
