@@ -19,7 +19,7 @@ from auv_cosim.fmi.fmu_state import STATE_HEADER
 from auv_cosim.registry import fmu, fmus
 from tests.fmu_host import ERROR, FATAL, FmuHost, run_calls
 from tests.fmu_runner import FmuInstance
-from tests.test_fmus import BENCH
+from tests.test_fmus import BENCH, STEP_PARAMETERS
 
 FMUS = tuple(fmus())  # every FMU of the project (auv_cosim.registry)
 
@@ -173,7 +173,7 @@ def test_every_input_refuses_non_finite_values(fmu_dir, host, name):
     for variable in inputs:
         for value in NON_FINITE:
             expected = f"input {variable.name} = {value!r}: inputs must be finite"
-            results = host.request(path, run_calls(steps=[(0.1, {})]) + [
+            results = host.request(path, run_calls(STEP_PARAMETERS.get(name), steps=[(0.1, {})]) + [
                 ["get_state"], ["set", {variable.name: value}], ["step", 0.1, 0.1], ["get_outputs"],
                 ["step", 0.2, 0.1], ["set_state", 0], ["set", {variable.name: 0.0}], ["step", 0.1, 0.1]], go_on=True)
             assert_refused(_result(results, "step", 1), f"instance at t = 0.1: {expected}")

@@ -15,6 +15,7 @@ from auv_cosim.controller_fmu.sta_smc.model import Sta
 from auv_cosim.controller_fmu.ude_smc.model import Ude
 from auv_cosim.vehicle import paper_gains as paper
 from auv_cosim.plant_fmu.auv_plant.model import auv_planes
+from auv_cosim.plant_fmu.auv_sensors.model import CHANNEL_NAMES
 from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
 from auv_cosim.plant_fmu.reference.model import Signal, SwayDynamics, diving_reference, steering_reference
 from auv_cosim import registry
@@ -198,6 +199,12 @@ def test_controller_defaults_are_the_diving_plane(fmu_dir):
     controller.close()
 
 
+# parameters an FMU needs to take steps of 0.1 s, the step of the generic runs here and of the state-machine,
+# robustness and state tests: the sensors sample at 20 Hz by default, and 0.1 s is no whole fraction of 0.05 s
+# (refused, as it must be); at 10 Hz it is
+STEP_PARAMETERS = {"AuvSensors": {f"{channel}_sample_period": 0.1 for channel in CHANNEL_NAMES}}
+SENSING = {"psi_noise_std": 0.01, "psi_latency": 2, "z_bias_walk": 0.02, "r_resolution": 0.01, "v_sample_period": 0.1}
+
 STATEFUL = {  # parameters, inputs (scaled by cos(n) at step n)
     "ThirdOrderPlant": ({}, {"u": 0.3, "d": -0.1}),
     "AuvPlant": ({"uncertainty": 0.2, "uncertainty_seed": 3},
@@ -207,6 +214,7 @@ STATEFUL = {  # parameters, inputs (scaled by cos(n) at step n)
     "SignDoSmc": (BENCH, {"x1": 0.4, "x2": -0.2}),
     "UdeSmc": (BENCH, {"x1": 0.4, "x2": -0.2}),
     "StaSmc": (BENCH, {"x1": 0.4, "x2": -0.2}),
+    "AuvSensors": (SENSING, {"psi": 0.3, "z": -2.0, "r": 0.05, "v": 0.1}),
 }
 
 
@@ -254,7 +262,8 @@ def test_serialised_state_continues_bitwise_in_a_fresh_instance(fmu_dir, name):
 
 
 def test_all_fmus_and_two_instances_run_side_by_side(fmu_dir):
-    instances = {name: FmuInstance(fmu_dir / f"{name}.fmu").initialize() for name in FMUS}
+    instances = {name: FmuInstance(fmu_dir / f"{name}.fmu", **STEP_PARAMETERS.get(name, {})).initialize()
+                 for name in FMUS}
     slow = FmuInstance(fmu_dir / "OceanCurrent.fmu", profile_y="slow").initialize()
     fast = FmuInstance(fmu_dir / "OceanCurrent.fmu", profile_y="fast2").initialize()
     h = 0.1
@@ -318,6 +327,7 @@ VARIANTS = {  # per FMU, two instances with different parameters and inputs
     "SignDoSmc": (STATEFUL["SignDoSmc"], ({**BENCH, "K1": 0.5, "gain_domain": "sigma"}, {"x3": 1.0, "x_r1": 0.2})),
     "UdeSmc": (STATEFUL["UdeSmc"], ({**BENCH, "tau": 0.3, "K2": 2.0}, {"x3": 1.0, "dx_r1": 0.2})),
     "StaSmc": (STATEFUL["StaSmc"], ({**BENCH, "K3": 1.0, "K4": 2.0}, {"x2": -0.5, "x_r3": 0.3})),
+    "AuvSensors": (STATEFUL["AuvSensors"], ({**SENSING, "seed": 4, "theta_noise_std": 0.01}, {"theta": 0.2})),
 }
 
 

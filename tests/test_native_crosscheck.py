@@ -51,6 +51,12 @@ CASES = {  # FMU -> parameter sets, each run with recorded inputs in both varian
         {"profile_y": "gauss_markov", "seed": 2 ** 31 - 1, "gm_std": 0.5, "gm_time_constant": 0.7,
          "gm_sample_time": 0.004},
     ],
+    "AuvSensors": [
+        {},
+        {"v_noise_std": 0.01, "v_bias_walk": 0.003, "v_latency": 3, "v_sample_period": 0.02, "r_resolution": 0.01,
+         "r_bias_0": 0.002, "psi_latency": 7, "q_bias_walk": 0.1, "q_noise_std": 0.2, "q_resolution": 0.05,
+         "theta_sample_period": 0.01, "z_latency": 250, "z_bias_walk": 0.01, "seed": 2 ** 31 - 6},
+    ],
     "SignDoSmc": [{}, {"gain_domain": "sigma", **LIMITED}, {"gain_domain": "printed", **BENCHMARK, "K1": 2.0}],
     "UdeSmc": [{}, LIMITED, {**LIMITED, "anti_windup": False}, BENCHMARK],
     "StaSmc": [{}, {"discretisation": "implicit"}, {"discretisation": "implicit", **LIMITED},

@@ -12,7 +12,7 @@ import pytest
 from auv_cosim.fmi.calling_sequence import ALLOWED, REACHABLE_STATES, STATES
 from auv_cosim.registry import fmus
 from tests.fmu_host import ERROR, FmuHost, run_calls
-from tests.test_fmus import BENCH
+from tests.test_fmus import BENCH, STEP_PARAMETERS
 
 FMUS = tuple(fmus())
 H = 0.1  # the communication step of the runs here [s]
@@ -26,6 +26,16 @@ REACH = {
     "terminated": [["setup", 0.0], ["enter"], ["exit"], ["step", 0.0, H], ["fmi", "fmi2Terminate"]],
     "error": [["setup", 0.0], ["enter"], ["exit"], ["step", 0.0, H], ["step", 5.0, H]],  # t is not the FMU's time
 }
+def reach(name, state):
+    """The calls that bring an instance of the FMU into the state, with the parameters it needs to take steps of
+    H (STEP_PARAMETERS)."""
+    calls = REACH[state]
+    if name in STEP_PARAMETERS and ["enter"] in calls:
+        at = calls.index(["enter"]) + 1
+        calls = calls[:at] + [["set", STEP_PARAMETERS[name]]] + calls[at:]
+    return calls
+
+
 # legal calls the FMUs cannot serve: their capability flags exclude them (fmi2Error, naming the flag)
 UNSUPPORTED = {"fmi2GetDirectionalDerivative": "providesDirectionalDerivative is false",
                "fmi2SetRealInputDerivatives": "canInterpolateInputs is false",
@@ -64,9 +74,9 @@ def test_every_function_in_every_reachable_state_follows_the_table(fmu_dir, host
     mismatches = []
     for state in REACHABLE_STATES:
         for function in ALLOWED:
-            calls = [["instantiate"]] + REACH[state] + [["get_state"], ["fmi", function, H]]
+            calls = [["instantiate"]] + reach(name, state) + [["get_state"], ["fmi", function, H]]
             results = host.request(fmu_dir / f"{name}.fmu", calls, go_on=True)
-            reached = [0] * len(REACH[state]) + [0]  # the calls up to the state, then fmi2GetFMUstate
+            reached = [0] * len(reach(name, state)) + [0]  # the calls up to the state, then fmi2GetFMUstate
             if state == "error":
                 reached[-2] = ERROR
             assert [r["status"] for r in results[1:-1]] == reached, (state, results)
@@ -132,6 +142,8 @@ RUNS = {
     "UdeSmc": ({**BENCH, "tau": 0.3}, {"x1": 0.4, "x2": -0.2}),
     "StaSmc": ({**BENCH, "discretisation": "implicit"}, {"x1": 0.4, "x2": -0.2}),
     "LqiController": ({"u_saturation": True, "u_limit": 0.1}, {"x3": 0.5, "x_r3": -0.2}),
+    "AuvSensors": ({**STEP_PARAMETERS["AuvSensors"], "psi_sample_period": 2 * H, "psi_noise_std": 0.01, "psi_latency": 3,
+                    "z_bias_walk": 0.02, "r_resolution": 0.01, "seed": 9}, {"psi": 0.3, "z": -2.0, "r": 0.05}),
 }
 
 

@@ -26,7 +26,8 @@ from auv_cosim.builder.native import LAYER, compiler, native_fmus, package_folde
 SANITIZER_FLAGS = ("-std=c99", "-O0", "-g", "-ffp-contract=off", "-fsanitize=address,undefined,float-cast-overflow",
                    "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
 # the parameter sets each FMU is fuzzed with: every mode of its internal data (Gauss-Markov generators, fin
-# actuators, the implicit STA, the limited steps of the reference), as tests/test_native_layer.py steps them
+# actuators, the implicit STA, the limited steps of the reference, the sensors' latencies, walks and samples),
+# as tests/test_native_layer.py steps them
 FUZZ_PARAMETERS = {
     "ThirdOrderPlant": [()],
     "OceanCurrent": [(), ("profile_y=gauss_markov", "profile_z=gauss_markov", "gm_sample_time=0.0025",
@@ -39,6 +40,9 @@ FUZZ_PARAMETERS = {
                   ("heading_mode=sine", "depth_mode=sine")],
     "LqiController": [("u_saturation=1", "u_limit=0.3")],
     "NpsAuv": [(), ("fin_actuator=1", "uncertainty=0.1", "uncertainty_seed=2")],
+    "AuvSensors": [(), ("v_latency=3", "v_noise_std=0.01", "psi_latency=7", "psi_sample_period=0.002",
+                        "psi_bias_walk=0.001", "r_resolution=0.01", "q_bias_0=0.002", "theta_sample_period=0.001",
+                        "z_latency=250", "z_bias_walk=0.01", "seed=5")],
 }
 CASE_TIMEOUT = 60.0  # s: a whole run's hang guard, beyond the per-case limit of the target
 

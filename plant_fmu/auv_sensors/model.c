@@ -18,7 +18,7 @@
 #include "python_random.h"
 
 #define CHANNELS 6
-#define MAX_LATENCY_STEPS 1000
+#define MAX_LATENCY_STEPS 250
 #define MAX_SAMPLE_STEPS 1000000
 #define STEP_TOLERANCE 1e-6
 #define TWO_52 4503599627370496.0

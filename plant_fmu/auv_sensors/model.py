@@ -21,7 +21,7 @@ study.
 import math
 import random
 
-MAX_LATENCY_STEPS = 1000  # latency [base steps], 0..1000: 1 s at the AUV systems' 1 ms step
+MAX_LATENCY_STEPS = 250  # latency [base steps], 0..250: 0.25 s at the AUV systems' 1 ms step
 MAX_SAMPLE_STEPS = 1_000_000  # base steps per sample period, 1..1e6 (the counter stays a 32-bit integer)
 STEP_TOLERANCE = 1e-6  # relative: a step differs from the base step, a period from N steps, beyond this
 TWO_52 = 2.0 ** 52  # a double of at least this magnitude is an integer: quantisation leaves it as it is
