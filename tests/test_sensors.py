@@ -250,6 +250,7 @@ PYTHON_DAMAGE = [
     (lambda channel: channel.update(every=3), "psi.every = 3 is not the steps per sample of its base step 0.001 s"),
     (lambda channel: channel.update(phase=50), "psi.phase = 50 is outside [0, 49]"),
     (lambda channel: channel.update(base_step=0.003), "psi.base_step = 0.003"),
+    (lambda channel: channel.update(bias=0.5), "psi.bias = 0.5 is not bias_0 = 0.0, but the bias does not walk"),
 ]
 
 

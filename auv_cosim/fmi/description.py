@@ -93,7 +93,8 @@ class Experiment:
 class FmuDescription:
     """One FMU: its name (the FMU's modelName), one-line summary, role, variables and model factory.
 
-    role: "plant", "controller" or "source" (a current or a reference: outputs only).
+    role: "plant", "controller", "source" (a current or a reference: outputs only) or "sensor" (measures what a
+    plant outputs for a controller).
     model: factory(parameters) -> component model (see the module docstring).
     experiment: its DefaultExperiment (Experiment: start, stop, step in s), or None for none.
     slave: the FMU's slave class, set when that class is defined (auv_cosim.fmi.slave.ModelSlave).

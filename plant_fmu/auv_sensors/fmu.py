@@ -34,7 +34,7 @@ def _channel_parameters(name, unit, walk_unit, text, noise_std):
 FMU = FmuDescription(
     "AuvSensors", "The AUV's sensors: sway velocity, yaw rate, heading, pitch rate, pitch and depth as the "
                   "controllers read them, each with white noise, a bias random walk, quantisation, a latency and "
-                  "its own sample-and-hold rate", "plant",
+                  "its own sample-and-hold rate", "sensor",
     tuple(parameter for channel in CHANNELS for parameter in _channel_parameters(*channel))
     + (integer_parameter("seed", 1, "random seed: channel i (v, r, psi, q, theta, z: i = 0..5) draws with seed + i",
                          non_negative_integer),)

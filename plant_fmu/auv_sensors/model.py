@@ -13,10 +13,9 @@ bias, resolution and latency zero and Ts = h the output is the input, bit for bi
 not added. w_j is drawn before n_j, each channel from its own random.Random(seed + channel index); the C
 twin draws the same numbers (plant_fmu/common/python_random.c).
 
-The defaults are the sensing of the measured study in the design note on multi-rate co-simulation and
-sensing (docs/design/README.md; issue 22): white noise of 0.2 deg on the heading and 2 cm on the depth, every
-controller input sampled at 20 Hz, nothing else; the other channels have no noise by default, as in that
-study.
+The defaults are the sensing of the measured study of issue 22 (docs/design/sensors.md): white noise of
+0.2 deg on the heading and 2 cm on the depth, every controller input sampled at 20 Hz, nothing else; the other
+channels have no noise by default, as in that study.
 """
 import math
 import random
