@@ -30,6 +30,8 @@ CASES = (  # (FMU, parameters, steps): 80 s and 40 s of heading steps (the first
     ("AuvPlant", {"uncertainty": 0.2, "uncertainty_seed": 1}, 200),
     ("SignDoSmc", {}, 200),
     ("LqiController", {}, 200),
+    ("AuvSensors", {"psi_latency": 3, "z_bias_walk": 0.01, "r_resolution": 0.01, "v_noise_std": 0.01,
+                    "theta_sample_period": 0.01}, 200),
 )
 
 
