@@ -25,6 +25,7 @@ from pythonfmu import FmuBuilder
 from auv_cosim.vehicle import paper_gains as paper
 from auv_cosim.plant_fmu.third_order_plant import model as third_order
 from auv_cosim.plant_fmu.reference import model as reference
+from auv_cosim.plant_fmu.auv_sensors.model import CHANNEL_NAMES
 from auv_cosim.importers import drivers as importers
 from auv_cosim.master import simulate
 from auv_cosim.ssp.scenarios import OBSERVER_PARAMETERS, plane_parameters
@@ -94,6 +95,11 @@ RUNS = {
     "Reference": ({"heading_mode": "sine", "heading_omega": 3.0, "depth_mode": "steps", "depth_start_time": 0.0505,
                    "depth_period": 0.1, "depth_tau": 0.05}, (),
                   np.zeros((STEPS, 0)), ("psi_r", "r_r", "dr_r", "z_r", "theta_r", "q_r", "dq_r", "dz_r")),
+    # every channel sampled at every step (Ecos' accumulated steps differ from H by ulps: taken as H)
+    "AuvSensors": ({**{f"{name}_sample_period": H for name in CHANNEL_NAMES}, "psi_noise_std": 0.01,
+                    "z_bias_walk": 0.05, "r_resolution": 1e-4, "v_latency": 2, "seed": 3}, CHANNEL_NAMES,
+                   np.column_stack([np.sin(5.0 * (i + 1) * TIMES) for i in range(6)]),
+                   tuple(f"{name}_m" for name in CHANNEL_NAMES)),
 }
 
 
