@@ -8,6 +8,7 @@ shared Dask worker; benchmarks/check_shipped.py runs every shipped controller ov
 (15 scenarios of 100 s)."""
 import shutil
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -57,7 +58,10 @@ def c_template_fmu(tmp_path_factory):
     folder = tmp_path_factory.mktemp("c_template")
     for name in C_TEMPLATE_FILES:
         shutil.copyfile(C_TEMPLATE / name, folder / name)
-    result = subprocess.run(["make", f"LAYER={LAYER}"], cwd=folder, capture_output=True, text=True)
+    if shutil.which("make") is None:
+        pytest.skip("no make on this machine: the C template's build is make and cc")
+    zip_tool = [] if shutil.which("zip") else [f"ZIP={sys.executable} -m zipfile -c"]  # the Makefile's fallback
+    result = subprocess.run(["make", f"LAYER={LAYER}", *zip_tool], cwd=folder, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert "warning" not in result.stderr  # -Wall -Wextra
     return folder / "Controller.fmu"

@@ -3,9 +3,10 @@
 # the checks of every value, the FMU state); point LAYER at it when you copy this folder elsewhere:
 #     make LAYER=/path/to/auv-cosim/auv_cosim/fmi/c
 # fmi2_calling_sequence.h here is generated from auv_cosim/fmi/calling_sequence.py (tests/test_c_template.py
-# checks it is current). Output: $(MODEL_IDENTIFIER).fmu (default Controller.fmu); `make clean` removes it.
+# checks it is current). Without the zip tool: make ZIP='python3 -m zipfile -c'. Output: $(MODEL_IDENTIFIER).fmu (default Controller.fmu); `make clean` removes it.
 LAYER ?= ../../../auv_cosim/fmi/c
 CC ?= cc
+ZIP ?= zip -q -r -X
 CFLAGS ?= -std=c99 -O2 -ffp-contract=off -Wall -Wextra
 MODEL_IDENTIFIER := $(shell sed -n 's/.*modelIdentifier="\([^"]*\)".*/\1/p' modelDescription.xml | head -n 1)
 GUID := $(shell sed -n 's/.*guid="\([^"]*\)".*/\1/p' modelDescription.xml | head -n 1)
@@ -22,7 +23,7 @@ $(FMU): model.c modelDescription.xml fmi2_calling_sequence.h $(LAYER_SOURCES)
 	    -o $(BUILD)/fmu/binaries/linux64/$(MODEL_IDENTIFIER).so model.c $(LAYER_SOURCES) -Wl,--no-undefined -lm
 	cp modelDescription.xml $(BUILD)/fmu/
 	cp $(LAYER)/LICENSE.txt $(BUILD)/fmu/documentation/licenses/fmi2-headers-BSD-2-Clause.txt
-	rm -f $@ && cd $(BUILD)/fmu && zip -q -r -X ../../$@ modelDescription.xml binaries documentation
+	rm -f $@ && cd $(BUILD)/fmu && $(ZIP) ../../$@ modelDescription.xml binaries documentation
 
 clean:
 	rm -rf $(BUILD) $(FMU)
