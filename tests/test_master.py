@@ -485,8 +485,8 @@ ERRORS = [
                                                     '</ssd:Connector>')), {},
      "connector 'd_z' has kind 'inout'; supported: input, output, parameter, calculatedParameter"),
     ("binding to an input", lambda p, f: corrupt(p, f, ('name="x1_0"', 'name="u"')), {},
-     "component 'plant' (ThirdOrderPlant.fmu): parameter (component 'plant' inline parameter set) 'u' has "
-     "causality input, expected parameter"),
+     "component 'plant' (ThirdOrderPlant.fmu): input 'u' is bound (component 'plant' inline parameter set) but "
+     "fed by controller.u, which sets it before every step: the bound start value would never act"),
     ("too many steps", lambda p, f: corrupt(p, f), {"stop_time": 1e7, "step": 1e-4},
      "give 1e+11 steps, more than the 1e+09 the master runs"),
     ("more rows than memory", lambda p, f: corrupt(p, f), {"stop_time": 1e5, "step": 1e-4},

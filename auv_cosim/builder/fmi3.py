@@ -86,7 +86,9 @@ def _unit_definitions(root, description):
         raise BuildError(f"FMU {description.name}: units without a BaseUnit definition: {', '.join(unknown)}")
     definitions = ET.SubElement(root, "UnitDefinitions")
     for unit in units:
-        ET.SubElement(ET.SubElement(definitions, "Unit", name=unit), "BaseUnit", BASE_UNITS[unit])
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if BASE_UNITS[unit] is not None:  # a unit without SI exponents (FMI 3.0, 2.4.3: BaseUnit is optional)
+            ET.SubElement(element, "BaseUnit", BASE_UNITS[unit])
 
 
 def model_description(description, token):
