@@ -108,13 +108,16 @@ def _edit_options(command):
     command.add_argument("--insert", action="append", default=[], metavar="NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR",
                          help="put this FMU on the connection START -> END, through its input and output "
                               "(repeatable)")
+    command.add_argument("--step-of", action="append", default=[], metavar="COMPONENT=SECONDS",
+                         help="the component's own communication step, a whole multiple of the system's step: it "
+                              "steps once per period, its outputs held in between (repeatable)")
 
 
 def _edits(args):
     from auv_cosim.ssp_format.edits import Edits
 
     return Edits.from_arguments(replace=args.replace, map=args.map, set=args.set, insert=args.insert,
-                                strict=args.strict)
+                                strict=args.strict, step_of=args.step_of)
 
 
 def _edited(args, source, folder):

@@ -216,7 +216,10 @@ class Component:
     """One FMU instance: its element name, FMU name and bound parameters (in binding order).
 
     ``controller`` is the key of CONTROLLERS for controller components, else None; ``plane``
-    the plane it controls (a key of nominal_plane).
+    the plane it controls (a key of nominal_plane). ``step_size``: the component's own communication step
+    [s], a whole multiple of the system's step (written as the OSP step-size hint, ssp/writer.py; the master
+    steps the component once per period and holds its outputs in between, auv_cosim.master.plan.step_factors);
+    None (every system of the paper): the system's step.
     """
 
     name: str
@@ -224,6 +227,7 @@ class Component:
     parameters: tuple = ()
     controller: str | None = None
     plane: str | None = None
+    step_size: float | None = None
 
     @property
     def source(self):

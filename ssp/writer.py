@@ -39,6 +39,16 @@ libcosim and Ecos; see their readers' behaviour below):
   SSP 1.0 has no attribute for, is the OSP annotation
   ``osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize`` that libcosim reads (it
   crashes on load without a step size).
+- A component with its own communication step (``Component.step_size`` of the table; none of the paper's
+  systems has one) carries, after its ParameterBindings, the annotation libcosim's SSP loader reads on an
+  ssd:Component (src/cosim/ssp/ssp_parser.cpp: ``ssd:Annotations``, an annotation of type
+  ``com.opensimulationplatform``, its child ``osp:StepSizeHint`` and that child's ``value`` in seconds)::
+
+    <ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+      <osp:StepSizeHint value="0.05"/></ssc:Annotation></ssd:Annotations>
+
+  libcosim steps that component every value / baseStepSize base steps (its decimation factor), as the
+  master does (auv_cosim.master.plan.step_factors); Ecos reads the same element.
 
 - Beside the SSD, ``resources/plot.json`` (:data:`PLOT_NAME`) describes the system's plot
   (auv_cosim.plotting draws it; the importers ignore a resource no component names). It is
@@ -85,9 +95,9 @@ from lxml import etree
 from auv_cosim import registry
 from auv_cosim.builder import fmus as fmu_build
 from auv_cosim.ssp.scenarios import SYSTEMS
-from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, SSD_NAME
+from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, OSP_NAMESPACE, SSD_NAME
 
-NAMESPACES = {**NS, "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+NAMESPACES = {**NS, "osp": OSP_NAMESPACE}
 PARAMETER_SET = "default"
 PLOT_NAME = "resources/plot.json"
 SOURCES = Path(__file__).resolve().parent / "systems"
@@ -155,6 +165,9 @@ def _component(elements, component, connector_units):
                 raise SystemStructureError(f"component {component.name!r}: {component.fmu} has no parameter {name!r}")
             _sub(_sub(parameters, "ssv", "Parameter", name=name), "ssv", kind,
                  value=_value_text(component.fmu, name, kind, value))
+    if component.step_size is not None:
+        annotation = _sub(_sub(node, "ssd", "Annotations"), "ssc", "Annotation", type=OSP_ANNOTATION)
+        _sub(annotation, "osp", "StepSizeHint", value=repr(float(component.step_size)))
 
 
 def _check_connection(system, start, start_connector, end, end_connector):

@@ -90,7 +90,7 @@ def _output_unit(slave, variable):
 
 def system_config(structure, slaves, folders):
     """system.json: what the master computes from the SSD, for a run inside the FMU."""
-    plan = Plan(structure, slaves, outputs_wanted(slaves, None), "gauss-seidel")
+    plan = Plan(structure, slaves, outputs_wanted(slaves, None), "gauss-seidel", structure.step_size)
     if plan.discrete is not None:
         raise BuildError(f"{structure.path.name}: Integer and Boolean connections are not supported in a system "
                          "FMU yet (its stepping loop passes Real values only); run the .ssp with auv-cosim run")
@@ -100,7 +100,7 @@ def system_config(structure, slaves, folders):
         md = slave.md
         components.append({"name": slave.name, "fmu": PurePosixPath(slave.source).name,
                            "folder": folders[slave.source], "model_identifier": md.coSimulation.modelIdentifier,
-                           "guid": md.guid, "first_column": first,
+                           "guid": md.guid, "first_column": first, "factor": plan.factors[index],
                            "outputs": [[name, slave.variables[name].valueReference] for name in names],
                            "inputs": [list(entry) for entry in plan.inputs[index]]})
         for name in names:

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from auv_cosim.master.stepping import reads_current_row
-from auv_cosim.ssp_format.reader import SspError
+from auv_cosim.ssp_format.reader import SspError, step_factor
 
 DISCRETE_TYPES = ("Integer", "Boolean")  # connected through fmi2Get/SetInteger and fmi2Get/SetBoolean
 MAX_STEPS = 10**9  # a longer grid is almost surely a unit mistake in the stop time or the step
@@ -55,6 +55,13 @@ def grid(structure, stop_time, step):
         raise SspError(f"communication step {h!r} s does not divide the time from {start!r} s to the stop time "
                        f"{stop!r} s ({ratio:.6g} steps): choose a step or a stop time that makes it a whole number")
     return start, float(h), steps
+
+
+def step_factors(structure, h):
+    """Base steps per communication step of each component (SSD Element order), from its osp:StepSizeHint
+    and the run's base step h [s] (auv_cosim.ssp_format.reader.step_factor: 1 without a hint; SspError naming
+    the component for a hint that is no whole multiple of h)."""
+    return [step_factor(component.name, component.step_size, h) for component in structure.components]
 
 
 def column_name(component, variable):
@@ -175,10 +182,12 @@ class Plan:
     """Precomputed per-step work: value references, result columns and staging buffers.
 
     inputs, blocks and width describe the Real connections (the result buffer); discrete the Integer and
-    Boolean ones (a DiscreteWiring), or None when the system has none.
+    Boolean ones (a DiscreteWiring), or None when the system has none; factors the base steps per
+    communication step of each component (step_factors of the base step h [s]).
     """
 
-    def __init__(self, structure, slaves, wanted, coupling):
+    def __init__(self, structure, slaves, wanted, coupling, h):
+        self.factors = step_factors(structure, h)  # base steps per communication step of each component
         index = {s.name: i for i, s in enumerate(slaves)}
         connections = []
         discrete = []

@@ -26,6 +26,15 @@ Coupling over one step [t_n, t_n+1], components in SSD Element order:
   jacobi: every component reads the outputs at t_n of all the others, so all
       components could step in parallel; a controller then sees the plant one
       step late (u_n+1 = f(x_n, r_n)).
+Multi-rate: a component with its own communication step H = m h (the osp:StepSizeHint of its
+ssd:Component, a whole multiple m of the base step h: auv_cosim.master.plan.step_factors) steps once
+per period, at the base steps that start at t_0 + k m h, with doStep(t, H), its inputs set there by the
+rule above; its outputs after that doStep (those at t + H) are read at the last base step of the period,
+in its place in the order, so that rows t .. t + H - h hold its outputs at t (a zero-order hold of its
+outputs at its communication points: no row shows a value from after its time) and the components
+reading it see the new outputs from t + H on, as in libcosim's fixed-step algorithm (it transfers a
+slower simulator's outputs when its period ends). A period that would end after the stop time is not
+begun (the outputs stay held), so no FMU steps past the stop time. m = 1 is the single-rate loop.
 A connection end receives factor * start + offset (ssc:LinearTransformation).
 Integer and Boolean connections pass their value unchanged in the same order, also
 before exitInitializationMode (auv_cosim.master.plan.DiscreteWiring); their values
@@ -70,7 +79,7 @@ from pathlib import Path
 import numpy as np
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
-from auv_cosim.master.plan import OutputGrid, Plan, column_name, grid, outputs_wanted
+from auv_cosim.master.plan import OutputGrid, Plan, column_name, grid, outputs_wanted, step_factors
 from auv_cosim.master.recorders import RunInfo, TableRecorder, check_output, recorder_for
 from auv_cosim.master.slaves import Log, Slave
 from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
@@ -199,6 +208,7 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
         structure = read_ssp(path)
         time_grid = grid(structure, stop_time, step)
         rows = OutputGrid(time_grid, output_interval)  # a bad interval is refused before any FMU is extracted
+        step_factors(structure, time_grid[1])  # and so is a component step that is no multiple of the base step
         stops.check("while reading the system file")
         workdir = Path(tempfile.mkdtemp(prefix="auvcosim_master_"))
         slaves = []
@@ -275,7 +285,7 @@ def _run_recorded(structure, slaves, rows, recorders, coupling, outputs, progres
 
     try:
         wanted = outputs_wanted(slaves, outputs)
-        plan = Plan(structure, slaves, wanted, coupling)
+        plan = Plan(structure, slaves, wanted, coupling, h)
         names = [column_name(slaves[i].name, name) for i, name in wanted]
         columns = [plan.columns[entry] for entry in wanted]
         info = RunInfo(structure.name, start, h, start + steps * h, rows.interval, coupling)

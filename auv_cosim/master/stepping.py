@@ -14,6 +14,11 @@ Integer and Boolean connections (auv_cosim.master.plan.DiscreteWiring) add, for 
 components that have them only, one fmi2SetInteger and one fmi2SetBoolean after the
 fmi2SetReal and one fmi2GetInteger and one fmi2GetBoolean after the fmi2GetReal, and
 per step one copy of the latest int slots over those of the step's start.
+
+A component with a communication step of its own, every m base steps (Plan.factors, m > 1), is set and
+stepped (doStep of m h) at the first base step of each period and read at its last; in between its output
+columns are copied from the previous row (its Integer and Boolean slots keep their values): the zero-order
+hold auv_cosim.master.run describes. Components with m = 1 take the single-rate path unchanged.
 """
 import ctypes
 import hashlib
@@ -112,7 +117,8 @@ class _CSlave(ctypes.Structure):
                 ("in_index", ctypes.c_void_p), ("in_factor", ctypes.c_void_p), ("in_offset", ctypes.c_void_p),
                 ("stage", ctypes.c_void_p), ("out_vrs", ctypes.c_void_p), ("out_count", ctypes.c_size_t),
                 ("out_index", ctypes.c_long), ("discrete", ctypes.c_int), ("integer", _CPorts),
-                ("boolean", _CPorts)]
+                ("boolean", _CPorts), ("factor", ctypes.c_long), ("last_start", ctypes.c_long),
+                ("period", ctypes.c_double)]
 
 
 Port = namedtuple("Port", "set get in_vrs in_slots stage out_vrs out_count out_first")  # one type's connections
@@ -148,13 +154,25 @@ def _slots(discrete):
     return discrete.values, discrete.count
 
 
-def c_stepper(slaves, plan, base, width, t0, h, run_steps, discrete=None):
+UNBOUNDED = 2 ** 62  # the last base step of a run with no stop time (a system FMU without one)
+
+
+def last_starts(factors, steps):
+    """Per component, the last base step a period of its own may begin at so that it ends by base step steps
+    (None: no stop time, any); a component with factor 1 steps at every base step up to steps anyway."""
+    return [UNBOUNDED if steps is None else steps - factor + 1 for factor in factors]
+
+
+def c_stepper(slaves, plan, base, width, t0, h, run_steps, discrete=None, steps=None):
     """advance(row0, n_first, n_last) running the steps in master_loop.c; None or the failure.
 
     base: address of a C array of doubles, width columns per row, whose first row holds step row0.
     discrete: the plan's DiscreteWiring of Integer and Boolean connections, or None.
+    steps: the base steps of the run (a slower component begins no period that ends after them), None: unbounded.
     """
     table = (_CSlave * len(slaves))()
+    for entry, factor, last in zip(table, plan.factors, last_starts(plan.factors, steps)):
+        entry.factor, entry.last_start, entry.period = factor, last, factor * h
     keep = []
     for i, slave in enumerate(slaves):
         entries = plan.inputs[i]
@@ -197,9 +215,10 @@ def c_stepper(slaves, plan, base, width, t0, h, run_steps, discrete=None):
     return advance
 
 
-def python_stepper(slaves, plan, base, width, rows, t0, h, discrete=None):
+def python_stepper(slaves, plan, base, width, rows, t0, h, discrete=None, steps=None):
     """advance(row0, n_first, n_last) in Python, the same operations as c_stepper (no C compiler needed)."""
     flat = (ctypes.c_double * (rows * width)).from_address(base)
+    timing = list(zip(plan.factors, last_starts(plan.factors, steps)))  # per component: (factor, last start)
     slots, slot_count = _slots(discrete)
     keep = [slots]
     work = []
@@ -220,9 +239,10 @@ def python_stepper(slaves, plan, base, width, rows, t0, h, discrete=None):
                       ctypes.addressof(slots) + ctypes.sizeof(ctypes.c_int) * (slot_count + port.out_first))
                      for port in owned]
             keep.append(owned)
+        every, last = timing[i]
         work.append((i, slave.handle, slave.set_real, slave.do_step, slave.get_real, ctypes.addressof(in_vrs),
                      len(entries), stage, ctypes.addressof(stage), gather, ctypes.addressof(out_vrs), len(names),
-                     first * 8, ports))
+                     first * 8, ports, every, last, every * h))
     stride = width * 8
 
     def advance(row0, n_first, n_last):
@@ -233,25 +253,34 @@ def python_stepper(slaves, plan, base, width, rows, t0, h, discrete=None):
             if slot_count:
                 slots[:slot_count] = slots[slot_count:]
             for i, c, set_real, do_step, get_real, in_vrs, in_count, stage, stage_address, gather, out_vrs, \
-                    out_count, out_offset, ports in work:
-                if in_count:
-                    for k, index, factor, offset in gather:
-                        stage[k] = flat[flat_row + index] * factor + offset
-                    status = set_real(c, in_vrs, in_count, stage_address)
+                    out_count, out_offset, ports, every, last, period in work:
+                stepping = reading = True  # at every base step, unless the component has a slower step
+                if every != 1:  # base steps per communication step of its own
+                    phase = (n - 1) % every
+                    stepping, reading = phase == 0 and n <= last, phase == every - 1 and n - phase <= last
+                if stepping:
+                    if in_count:
+                        for k, index, factor, offset in gather:
+                            stage[k] = flat[flat_row + index] * factor + offset
+                        status = set_real(c, in_vrs, in_count, stage_address)
+                        if status > 1:
+                            return n, i, 0, status
+                    if ports is not None:
+                        for call, (setter, _, port_vrs, port_slots, port_stage, port_stage_address, _, _, _) in \
+                                zip((3, 4), ports):
+                            if port_slots:
+                                for k, slot in enumerate(port_slots):
+                                    port_stage[k] = slots[slot_count + slot]
+                                status = setter(c, port_vrs, len(port_slots), port_stage_address)
+                                if status > 1:
+                                    return n, i, call, status
+                    status = do_step(c, t, period, 1)
                     if status > 1:
-                        return n, i, 0, status
-                if ports is not None:
-                    for call, (setter, _, port_vrs, port_slots, port_stage, port_stage_address, _, _, _) in \
-                            zip((3, 4), ports):
-                        if port_slots:
-                            for k, slot in enumerate(port_slots):
-                                port_stage[k] = slots[slot_count + slot]
-                            status = setter(c, port_vrs, len(port_slots), port_stage_address)
-                            if status > 1:
-                                return n, i, call, status
-                status = do_step(c, t, h, 1)
-                if status > 1:
-                    return n, i, 1, status
+                        return n, i, 1, status
+                if not reading:
+                    if out_count:  # held: the outputs of the previous row
+                        ctypes.memmove(row + out_offset, row - stride + out_offset, out_count * 8)
+                    continue
                 if out_count:
                     status = get_real(c, out_vrs, out_count, row + out_offset)
                     if status > 1:
@@ -278,9 +307,9 @@ def step_chunks(slaves, plan, buffer, t0, h, steps, progress, emit, interrupt):
     run_steps = _loop_library()
     rows, width = buffer.shape
     if run_steps is not None:
-        advance = c_stepper(slaves, plan, buffer.ctypes.data, width, t0, h, run_steps, plan.discrete)
+        advance = c_stepper(slaves, plan, buffer.ctypes.data, width, t0, h, run_steps, plan.discrete, steps)
     else:
-        advance = python_stepper(slaves, plan, buffer.ctypes.data, width, rows, t0, h, plan.discrete)
+        advance = python_stepper(slaves, plan, buffer.ctypes.data, width, rows, t0, h, plan.discrete, steps)
     bar = None
     if progress and steps and sys.stderr.isatty():  # no bar (and no tqdm to import) when stderr is no terminal
         from tqdm import tqdm

@@ -27,6 +27,12 @@ auv_cosim.ssp_format.reader checks and converts its units as for any archive (au
   steps before it, and the end reads its output of this step); its connectors declare the units of the
   connectors it sits between.
 
+- step_of {component: seconds}: the component's own communication step, written as the OSP step-size hint
+  libcosim reads on its ssd:Component (``osp:StepSizeHint value``, replacing one it had; ssp/writer.py): the
+  master steps it once per period and holds its outputs in between (auv_cosim.master.run). Checked: the
+  component exists, the step is a positive finite number and a whole multiple of the system's step
+  (auv_cosim.master.plan.step_factors, which checks it again against the step a run takes).
+
 Messages name the component, the connector or parameter, and the FMU file; the notes (what was dropped or
 converted) come back with the written archive.
 """
@@ -43,7 +49,7 @@ from lxml import etree
 from auv_cosim.ssp_format import units
 from auv_cosim.ssp_format.archive import (MODEL_DESCRIPTION, SspError, _read_model_description, checked_entries,
                                    fmu_model_description, open_archive, parse_xml, read_xml)
-from auv_cosim.ssp_format.reader import NS, SSD_NAME, _float, _int, read_ssp
+from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, OSP_NAMESPACE, SSD_NAME, _float, _int, read_ssp, step_factor
 
 SSD = f"{{{NS['ssd']}}}"
 SSC = f"{{{NS['ssc']}}}"
@@ -84,21 +90,23 @@ class Edits:
     set: tuple = ()  # (("component.variable", value), ...): value a number, a bool, or text read as the type
     insert: tuple = ()  # ((name, Insert or (PATH.fmu, "start.connector", "end.connector")), ...)
     strict: bool = False  # refuse a replacement that drops a connected input instead of listing it
+    step_of: tuple = ()  # ((component, seconds), ...): its own communication step, a number or text
 
     def __post_init__(self):
         object.__setattr__(self, "replace", tuple((c, Path(p)) for c, p in _pairs(self.replace)))
         object.__setattr__(self, "map", _pairs(self.map))
         object.__setattr__(self, "set", _pairs(self.set))
+        object.__setattr__(self, "step_of", _pairs(self.step_of))
         object.__setattr__(self, "insert", tuple((n, i if isinstance(i, Insert) else Insert(Path(i[0]), i[1], i[2]))
                                                  for n, i in _pairs(self.insert)))
 
     def __bool__(self):
-        return bool(self.replace or self.map or self.set or self.insert)
+        return bool(self.replace or self.map or self.set or self.insert or self.step_of)
 
     @classmethod
-    def from_arguments(cls, replace=(), map=(), set=(), insert=(), strict=False):
+    def from_arguments(cls, replace=(), map=(), set=(), insert=(), strict=False, step_of=()):
         """Edits from command-line texts: COMPONENT=PATH.fmu, COMPONENT.CONNECTOR=VARIABLE,
-        COMPONENT.VARIABLE=VALUE, NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR."""
+        COMPONENT.VARIABLE=VALUE, NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR, COMPONENT=SECONDS."""
         inserts = []
         for text in insert:
             name, fmu = _assignment(text, "--insert", "NAME=PATH.fmu@START.CONNECTOR:END.CONNECTOR")
@@ -111,7 +119,8 @@ class Edits:
         return cls(replace=[_assignment(t, "--replace", "COMPONENT=PATH.fmu") for t in replace],
                    map=[_assignment(t, "--map", "COMPONENT.CONNECTOR=VARIABLE", dotted=True) for t in map],
                    set=[_assignment(t, "--set", "COMPONENT.VARIABLE=VALUE", dotted=True) for t in set],
-                   insert=inserts, strict=strict)
+                   insert=inserts, strict=strict,
+                   step_of=[_assignment(t, "--step-of", "COMPONENT=SECONDS") for t in step_of])
 
 
 def _assignment(text, option, form, dotted=False):
@@ -449,12 +458,48 @@ class _Editor:
         if parameters is None:
             bindings = element.find("ssd:ParameterBindings", NS)
             if bindings is None:
-                bindings = etree.SubElement(element, SSD + "ParameterBindings")
+                bindings = etree.Element(SSD + "ParameterBindings")
+                annotations = element.find("ssd:Annotations", NS)  # the XSD puts Annotations last
+                element.insert(len(element) if annotations is None else element.index(annotations), bindings)
             values = etree.SubElement(etree.SubElement(bindings, SSD + "ParameterBinding"), SSD + "ParameterValues")
             parameter_set = etree.SubElement(values, SSV + "ParameterSet", version="1.0", name="edits")
             parameters = etree.SubElement(parameter_set, SSV + "Parameters")
         entry = etree.SubElement(parameters, SSV + "Parameter", name=name)
         etree.SubElement(entry, SSV + kind, value=text)
+
+    # -- step_of --------------------------------------------------------------------------------------------
+    def step_of(self, component, value):
+        """The component's own communication step [s] as its osp:StepSizeHint (replacing one it had)."""
+        what = f"--step-of {component}"
+        if component not in self.elements:
+            self.problems.append(f"{what}: the system has no component {component!r} "
+                                 f"({_close(component, list(self.elements))})")
+            return
+        try:
+            seconds = _float(value, what) if isinstance(value, str) else float(value)
+        except (SspError, TypeError, ValueError) as error:
+            self.problems.append(str(error) if isinstance(error, SspError) else f"{what} = {value!r} is not a number")
+            return
+        if not (math.isfinite(seconds) and seconds > 0.0):
+            self.problems.append(f"{what} = {seconds!r} s: a communication step must be a positive finite number")
+            return
+        h = self.structure.step_size
+        if h is not None:
+            try:
+                step_factor(component, seconds, h)
+            except SspError as error:
+                self.problems.append(f"{what}: {error}")
+                return
+        element = self.elements[component]
+        for old in element.xpath("ssd:Annotations/ssc:Annotation[@type=$kind][*[local-name()='StepSizeHint']]",
+                                 namespaces=NS, kind=OSP_ANNOTATION):
+            old.getparent().remove(old)
+        annotations = element.find("ssd:Annotations", NS)
+        if annotations is None:
+            annotations = etree.SubElement(element, SSD + "Annotations")
+        annotation = etree.SubElement(annotations, SSC + "Annotation", type=OSP_ANNOTATION)
+        etree.SubElement(annotation, f"{{{OSP_NAMESPACE}}}StepSizeHint", nsmap={"osp": OSP_NAMESPACE},
+                         value=repr(seconds))
 
     # -- writing --------------------------------------------------------------------------------------------
     def write(self, out, name):
@@ -527,6 +572,8 @@ def edit_system(source, edits, out, name=None):
         editor.insert(inserted, insertion)
     for dotted, value in edits.set:
         editor.set(dotted, value)
+    for component, seconds in edits.step_of:
+        editor.step_of(component, seconds)
     for key, _ in edits.map:
         owner = _split(key)[0]
         if owner not in dict(edits.replace) and owner not in dict(edits.insert):

@@ -12,6 +12,10 @@ Supported subset (anything else is refused with a message naming it):
     system-level names are ``<component>.<variable>``;
   - ssd:DefaultExperiment startTime/stopTime, and the communication step from
     the OSP annotation ``osp:FixedStepAlgorithm baseStepSize``;
+  - a component's own communication step from the OSP annotation libcosim's SSP loader reads on an
+    ssd:Component (src/cosim/ssp/ssp_parser.cpp): ``ssd:Annotations/ssc:Annotation
+    type="com.opensimulationplatform"/osp:StepSizeHint value="0.05"`` [s] (Component.step_size; whether it is
+    a whole multiple of the base step is the master's check, auv_cosim.master.plan.step_factors);
   - units: every Real connection is checked and converted through the SSD's ssd:Units,
     the connectors' units and the FMUs' UnitDefinitions (auv_cosim.ssp_format.units); the
     conversion is folded into the connection's factor and offset, which the master applies
@@ -53,6 +57,7 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"  # the namespace URI of osp: is matched by local names
+OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"  # the URI the archives written here declare
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 SSD_NAME = "SystemStructure.ssd"
@@ -95,6 +100,7 @@ class Component:
     source: str  # path of the FMU inside the archive
     connectors: dict = field(default_factory=dict)  # name -> Connector
     parameters: list = field(default_factory=list)  # [Parameter], in binding order
+    step_size: float | None = None  # its own communication step [s] (osp:StepSizeHint), None: the base step
 
 
 @dataclass(frozen=True)
@@ -344,6 +350,41 @@ def _step_size(experiment, label):
     return _float(algorithm.get("baseStepSize"), f"{label}: osp:FixedStepAlgorithm baseStepSize")
 
 
+def _step_size_hint(element, name, label):
+    """The osp:StepSizeHint value [s] of an ssd:Component (None without one); SspError when it is no positive
+    finite number."""
+    found = element.xpath("ssd:Annotations/ssc:Annotation[@type=$kind]/*[local-name()='StepSizeHint']",
+                          namespaces=NS, kind=OSP_ANNOTATION)
+    if not found:
+        return None
+    what = f"{label}: component {name!r}: osp:StepSizeHint value"
+    value = _float(found[0].get("value"), what)
+    if not (math.isfinite(value) and value > 0.0):
+        raise SspError(f"{what} {value!r} must be a positive finite number [s]")
+    return value
+
+
+STEP_TOLERANCE = 1e-9  # relative: a step hint within this of a whole multiple of the base step is that multiple
+
+
+def step_factor(component, hint, h):
+    """Base steps of h [s] per communication step hint [s] of the named component (None: 1).
+
+    The hint must be a whole multiple of h within STEP_TOLERANCE (relative: decimal steps such as 0.05 / 0.001
+    are 50 only to rounding), else SspError naming the component. Never rounded: libcosim floors a
+    non-multiple with a warning (src/cosim/algorithm/fixed_step_algorithm.cpp, calculate_decimation_factor)
+    and Vico ceils it (design note on multi-rate co-simulation), so the same archive would be two systems.
+    """
+    if hint is None:
+        return 1
+    ratio = hint / h
+    factor = round(ratio)
+    if factor < 1 or abs(ratio - factor) > STEP_TOLERANCE * max(1.0, ratio):
+        raise SspError(f"component {component!r}: communication step {hint!r} s is not a whole multiple of the "
+                       f"system's step {h!r} s ({ratio:.6g} steps): choose a multiple of the step")
+    return factor
+
+
 def _over_limit(count, limit, what, label):
     if count > limit:
         raise SspError(f"{label}: {count} {what}, more than the {limit} allowed (the limit bounds the memory "
@@ -429,7 +470,7 @@ def _components(system, reading):
             raise SspError(f"{label}: component {name!r} asks for implementation "
                            f"{element.get('implementation')!r}; only co-simulation is supported")
         source = _resolve("", element.get("source"), f"component {name!r}", reading.archive, label)
-        component = Component(name, source, _connectors(element))
+        component = Component(name, source, _connectors(element), step_size=_step_size_hint(element, name, label))
         connectors += len(component.connectors)
         _over_limit(connectors, MAX_CONNECTORS, "connectors", label)
         for full, kind, value, origin in reading.bindings(element, f"component {name!r}"):

@@ -12,11 +12,13 @@ up and enters initialisation mode and gets its parameters; the components exit
 initialisation mode in Element order, each after its inputs were set from the
 outputs of those already exited; then each step [t_n, t_n+1], t_n = t0 + n h, runs
 the master's own stepping loop (auv_cosim.master.stepping, bundled in the FMU) over
-the components, in the chosen coupling. The loop runs in C from the library the FMU
+the components, in the chosen coupling, a component with a step of its own (its "factor" base steps,
+the SSD's osp:StepSizeHint) once per period with its outputs held in between. The loop runs in C from the library the FMU
 ships compiled for linux64 (master_loop.c), else in Python, with the same numbers.
 """
 import base64
 import ctypes
+import math
 from pathlib import Path
 
 from auv_cosim.master.stepping import CHUNK, c_stepper, load_loop, python_stepper, reads_current_row
@@ -34,6 +36,7 @@ class Wiring:
     """The plan auv_cosim.master.stepping runs: per component its inputs and the columns of its outputs."""
 
     def __init__(self, components, coupling):
+        self.factors = [c["factor"] for c in components]  # base steps per communication step of each component
         self.inputs = [[tuple(entry) for entry in c["inputs"]] for c in components]
         self.blocks = [(c["first_column"], [name for name, _ in c["outputs"]]) for c in components]
         self.coupling = coupling
@@ -71,6 +74,7 @@ class System:
         self.messages = Messages(format_logger)
         self.instances = []
         self.advance = None
+        self.steps = None  # base steps from the start to the stop time fmi2SetupExperiment gave (None: none given)
 
     # -- messages ------------------------------------------------------------------
     def _label(self, index):
@@ -116,6 +120,7 @@ class System:
         parameters: per component, [(FMI type, value reference, value, name)] in binding order.
         """
         t0 = self.start_time
+        self.steps = None if stop_time is None else math.floor((stop_time - t0) / self.step_size + 1e-6)
         self._each("fmi2SetupExperiment", t0, lambda i, instance: instance.setup_experiment(t0, stop_time))
         self._each("fmi2EnterInitializationMode", t0, lambda i, instance: instance.enter_initialization_mode())
         for index, instance in enumerate(self.instances):
@@ -153,10 +158,10 @@ class System:
         base = ctypes.addressof(self.buffer)
         if self.run_steps is not None:
             self.advance = c_stepper(self.instances, wiring, base, self.width, self.start_time, self.step_size,
-                                     self.run_steps)
+                                     self.run_steps, steps=self.steps)
         else:
             self.advance = python_stepper(self.instances, wiring, base, self.width, CHUNK + 1, self.start_time,
-                                          self.step_size)
+                                          self.step_size, steps=self.steps)
 
     def outputs(self):
         """The outputs at the current time, one per result column."""
