@@ -104,6 +104,18 @@ def test_libcosim_gives_the_same_rows(archive, runs):
     assert len(np.unique(theirs["controller.u"][:CONTROLLER_EVERY - 1])) == 1  # held there too
 
 
+def test_ecos_reads_the_same_hint_but_shows_a_period_s_end_from_its_start(archive):
+    """Ecos (ecospy 0.7.2) steps the current at the same instants (every 7 base steps, doStep of 7 h), but makes
+    the outputs of doStep(t_k, 7 h), those at t_k + 7 h, visible from t_k + h on: row n holds
+    sin(0.2 t) at the END of the period running at t_n, up to 6 base steps ahead of the row's time (and its
+    last period runs past the stop time). FMI 2.0 gives a doStep's outputs the time at its end, so the master
+    (and libcosim) hold them from there; Ecos looks ahead by one period less one base step."""
+    theirs = importers.run_isolated(importers.run_ssp_ecos, str(archive), STOP, H, ["current.d_y"])
+    n = np.arange(1, STEPS + 1)
+    ahead = -(-n // CURRENT_EVERY) * CURRENT_EVERY  # the end of the period that holds step n
+    np.testing.assert_allclose(theirs["current.d_y"], np.sin(0.2 * ahead * H), rtol=0, atol=1e-15)
+
+
 def test_the_system_fmu_steps_the_same_way(archive, runs, tmp_path):
     """fmpy running the system FMU of the archive: every step, and doSteps of 3 h that cut across the periods."""
     (path,) = build_system_fmus(archive.parent, [archive.stem], destination=tmp_path)
