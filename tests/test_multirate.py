@@ -173,3 +173,18 @@ def test_the_master_checks_the_hint_against_the_step_a_run_takes(archive):
     with pytest.raises(SspError, match=r"component 'current': communication step 0.0007 s is not a whole "
                                        r"multiple of the system's step 0.0003 s"):
         simulate(archive, stop_time=0.003, step=3e-4)
+
+
+@pytest.mark.parametrize("value, expected", [("-0.001", "must be a positive finite number"),
+                                             ("0", "must be a positive finite number"),
+                                             ("fast", "is not a number")])
+def test_a_bad_hint_in_an_ssd_is_refused_by_name(archive, tmp_path, value, expected):
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(archive) as source, zipfile.ZipFile(bad, "w") as target:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename == "SystemStructure.ssd":
+                data = data.replace(b'StepSizeHint value="0.001"', f'StepSizeHint value="{value}"'.encode())
+            target.writestr(info, data)
+    with pytest.raises(SspError, match=rf"component 'controller': osp:StepSizeHint value.*{expected}"):
+        read_ssp(bad)
