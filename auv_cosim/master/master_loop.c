@@ -26,6 +26,14 @@
 #include <stddef.h>
 #include <string.h>
 
+/* The calls of a component's step are inlined into the loop: a call per component and step costs the
+ * native systems measurably (benchmarks/bench_native.py). */
+#if defined(__GNUC__)
+#define IN_LOOP static inline __attribute__((always_inline))
+#else
+#define IN_LOOP static inline
+#endif
+
 typedef int (*values_call)(void *component, const unsigned int *vr, size_t n, double *values);
 typedef int (*ints_call)(void *component, const unsigned int *vr, size_t n, int *values);
 typedef int (*step_call)(void *component, double t, double h, int no_set_prior_state);
@@ -65,7 +73,7 @@ typedef struct {
 } slave;
 
 /* Gather a component's Integer or Boolean inputs from the latest slots and set them; the FMI status. */
-static int set_ports(void *component, const discrete_ports *p, const int *latest)
+IN_LOOP int set_ports(void *component, const discrete_ports *p, const int *latest)
 {
     if (!p->in_count)
         return 0;
@@ -75,7 +83,7 @@ static int set_ports(void *component, const discrete_ports *p, const int *latest
 }
 
 /* Read a component's connected Integer or Boolean outputs into the latest slots; the FMI status. */
-static int get_ports(void *component, const discrete_ports *p, int *latest)
+IN_LOOP int get_ports(void *component, const discrete_ports *p, int *latest)
 {
     if (!p->out_count)
         return 0;
@@ -84,7 +92,7 @@ static int get_ports(void *component, const discrete_ports *p, int *latest)
 
 /* Set a component's inputs (Real, then Integer and Boolean) from row and the latest slots; 0, else the failing
  * status with *call set (0 set real, 3 set integer, 4 set boolean). */
-static int set_inputs(const slave *s, const double *row, const int *latest, long *call)
+IN_LOOP int set_inputs(const slave *s, const double *row, const int *latest, long *call)
 {
     int status = 0;
     if (s->in_count) {
@@ -104,7 +112,7 @@ static int set_inputs(const slave *s, const double *row, const int *latest, long
 
 /* Read a component's outputs (Real into row, then Integer and Boolean into the latest slots); 0, else the
  * failing status with *call set (2 get real, 5 get integer, 6 get boolean). */
-static int get_outputs(const slave *s, double *row, int *latest, long *call)
+IN_LOOP int get_outputs(const slave *s, double *row, int *latest, long *call)
 {
     int status = 0;
     if (s->out_count) {
