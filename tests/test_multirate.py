@@ -153,6 +153,8 @@ def _ssd_schema():
     ("0.00015", "component 'controller': communication step 0.00015 s is not a whole multiple of the system's "
                 "step 0.0001 s (1.5 steps)"),
     ("0", "--step-of controller = 0.0 s: a communication step must be a positive finite number"),
+    ("1e300", "component 'controller': communication step 1e+300 s is 1e+304 of the system's steps 0.0001 s, "
+              "more than the 1e+09 a run takes"),
     ("-0.001", "--step-of controller = -0.001 s: a communication step must be a positive finite number"),
 ])
 def test_a_bad_step_is_refused_by_name(native_fmu_dir, tmp_path, capsys, value, expected):

@@ -365,6 +365,7 @@ def _step_size_hint(element, name, label):
 
 
 STEP_TOLERANCE = 1e-9  # relative: a step hint within this of a whole multiple of the base step is that multiple
+MAX_FACTOR = 10**9  # base steps per component step at most: the most steps a run takes (auv_cosim.master.plan)
 
 
 def step_factor(component, hint, h):
@@ -378,6 +379,9 @@ def step_factor(component, hint, h):
     if hint is None:
         return 1
     ratio = hint / h
+    if not ratio <= MAX_FACTOR:
+        raise SspError(f"component {component!r}: communication step {hint!r} s is {ratio:.3g} of the system's "
+                       f"steps {h!r} s, more than the {MAX_FACTOR:.0e} a run takes (check the units of both)")
     factor = round(ratio)
     if factor < 1 or abs(ratio - factor) > STEP_TOLERANCE * max(1.0, ratio):
         raise SspError(f"component {component!r}: communication step {hint!r} s is not a whole multiple of the "
