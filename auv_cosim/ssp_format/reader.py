@@ -374,7 +374,8 @@ def step_factor(component, hint, h):
     The hint must be a whole multiple of h within STEP_TOLERANCE (relative: decimal steps such as 0.05 / 0.001
     are 50 only to rounding), else SspError naming the component. Never rounded: libcosim floors a
     non-multiple with a warning (src/cosim/algorithm/fixed_step_algorithm.cpp, calculate_decimation_factor)
-    and Vico ceils it (max(1, ceil(hint / base step)) in its SSP loader), so one archive would be two systems.
+    and Ecos and Vico ceil it (max(1, ceil(hint / base step)): ecos/algorithm/fixed_step_algorithm.cpp,
+    calculateDecimationFactor), so one archive would be two systems.
     """
     if hint is None:
         return 1
