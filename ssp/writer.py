@@ -48,7 +48,8 @@ libcosim and Ecos; see their readers' behaviour below):
       <osp:StepSizeHint value="0.05"/></ssc:Annotation></ssd:Annotations>
 
   libcosim steps that component every value / baseStepSize base steps (its decimation factor), as the
-  master does (auv_cosim.master.plan.step_factors); Ecos reads the same element.
+  master does (auv_cosim.master.plan.step_factors); Ecos reads the same element and ceils the quotient in
+  doubles, so a step is written only when all three read the same whole number from it (check_step_hint).
 
 - Beside the SSD, ``resources/plot.json`` (:data:`PLOT_NAME`) describes the system's plot
   (auv_cosim.plotting draws it; the importers ignore a resource no component names). It is
@@ -85,6 +86,7 @@ committed sources can be compared byte for byte, and is what validates them
 against the SSP XSDs.
 """
 import json
+import math
 import os
 import zipfile
 from pathlib import Path
@@ -95,7 +97,7 @@ from lxml import etree
 from auv_cosim import registry
 from auv_cosim.builder import fmus as fmu_build
 from auv_cosim.ssp.scenarios import SYSTEMS
-from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, OSP_NAMESPACE, SSD_NAME
+from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, OSP_NAMESPACE, SSD_NAME, SspError, step_factor
 
 NAMESPACES = {**NS, "osp": OSP_NAMESPACE}
 PARAMETER_SET = "default"
@@ -170,6 +172,26 @@ def _component(elements, component, connector_units):
         _sub(annotation, "osp", "StepSizeHint", value=repr(float(component.step_size)))
 
 
+def check_step_hint(component, step_size):
+    """SystemStructureError unless the component's own step (if any) is a whole multiple of the system's step
+    step_size [s] that the master, libcosim and Ecos read as the same number of base steps: Ecos ceils the
+    quotient in doubles (0.07 / 0.01 = 7.000000000000001 steps every 8, measured), libcosim divides whole
+    nanoseconds."""
+    if component.step_size is None:
+        return
+    try:
+        factor = step_factor(component.name, component.step_size, step_size)
+    except SspError as error:
+        raise SystemStructureError(str(error)) from None
+    if math.ceil(component.step_size / step_size) != factor or \
+            round(component.step_size * 1e9) != factor * round(step_size * 1e9):
+        raise SystemStructureError(f"component {component.name!r}: communication step {component.step_size!r} s "
+                                   f"over the system's step {step_size!r} s is {component.step_size / step_size!r} "
+                                   f"in doubles: Ecos would ceil it to {math.ceil(component.step_size / step_size)} "
+                                   f"base steps, libcosim take whole nanoseconds; choose a step that gives all "
+                                   f"{factor}")
+
+
 def _check_connection(system, start, start_connector, end, end_connector):
     for element, connector, causality in ((start, start_connector, "output"), (end, end_connector, "input")):
         interface = fmu_interface(system.component(element).fmu)
@@ -211,6 +233,7 @@ def system_document(system):
     elements = _sub(node, "ssd", "Elements")
     units = connector_units(system)
     for component in system.components:
+        check_step_hint(component, system.step_size)
         _component(elements, component, units)
     connections = _sub(node, "ssd", "Connections")
     for start, start_connector, end, end_connector in system.connections:

@@ -190,3 +190,18 @@ def test_a_bad_hint_in_an_ssd_is_refused_by_name(archive, tmp_path, value, expec
             target.writestr(info, data)
     with pytest.raises(SspError, match=rf"component 'controller': osp:StepSizeHint value.*{expected}"):
         read_ssp(bad)
+
+
+@pytest.mark.parametrize("step, system_step, problem", [
+    (0.07, 0.01, "is 7.000000000000001 in doubles: Ecos would ceil it to 8 base steps"),
+    (0.015, 0.01, "is not a whole multiple of the system's step 0.01 s"),
+])
+def test_the_writer_refuses_a_step_the_tools_would_read_differently(step, system_step, problem):
+    """Ecos ceils hint / base step in doubles (measured: 0.07 over 0.01 steps every 8 base steps, the master and
+    libcosim every 7): the table's steps must give all three one factor."""
+    from dataclasses import replace
+
+    system = SYSTEMS[SYSTEM]
+    components = tuple(replace(c, step_size=step) if c.name == "controller" else c for c in system.components)
+    with pytest.raises(writer.SystemStructureError, match=problem):
+        writer.ssd_bytes(replace(system, components=components, step_size=system_step))
