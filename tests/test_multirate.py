@@ -192,6 +192,16 @@ def test_a_bad_hint_in_an_ssd_is_refused_by_name(archive, tmp_path, value, expec
         read_ssp(bad)
 
 
+def test_ecos_ceils_the_quotient_in_doubles(native_fmu_dir, tmp_path):
+    """0.07 s over a base step of 0.01 s is 7.000000000000001 in doubles: Ecos steps the current every 8 base steps
+    (its calculateDecimationFactor ceils), the master every 7 (to 1e-9 relative) as libcosim does (nanoseconds)."""
+    path = _edited(native_fmu_dir, tmp_path, current=0.07)
+    theirs = importers.run_isolated(importers.run_ssp_ecos, str(path), 0.5, 0.01, ["current.d_y"])
+    ours = simulate(path, stop_time=0.5, step=0.01, outputs=["current.d_y"])
+    assert list(np.flatnonzero(np.diff(ours["current.d_y"])) + 1) == [7, 14, 21, 28, 35, 42, 49]
+    assert list(np.flatnonzero(np.diff(theirs["current.d_y"])) + 1) == [8, 16, 24, 32, 40, 48]  # rows from t = h
+
+
 @pytest.mark.parametrize("step, system_step, problem", [
     (0.07, 0.01, "is 7.000000000000001 in doubles: Ecos would ceil it to 8 base steps"),
     (0.015, 0.01, "is not a whole multiple of the system's step 0.01 s"),
