@@ -470,26 +470,9 @@ class _Editor:
     # -- step_of --------------------------------------------------------------------------------------------
     def step_of(self, component, value):
         """The component's own communication step [s] as its osp:StepSizeHint (replacing one it had)."""
-        what = f"--step-of {component}"
-        if component not in self.elements:
-            self.problems.append(f"{what}: the system has no component {component!r} "
-                                 f"({_close(component, list(self.elements))})")
+        seconds = self._step_seconds(component, value, f"--step-of {component}")
+        if seconds is None:
             return
-        try:
-            seconds = _float(value, what) if isinstance(value, str) else float(value)
-        except (SspError, TypeError, ValueError) as error:
-            self.problems.append(str(error) if isinstance(error, SspError) else f"{what} = {value!r} is not a number")
-            return
-        if not (math.isfinite(seconds) and seconds > 0.0):
-            self.problems.append(f"{what} = {seconds!r} s: a communication step must be a positive finite number")
-            return
-        h = self.structure.step_size
-        if h is not None:
-            try:
-                step_factor(component, seconds, h)
-            except SspError as error:
-                self.problems.append(f"{what}: {error}")
-                return
         element = self.elements[component]
         for old in element.xpath("ssd:Annotations/ssc:Annotation[@type=$kind][*[local-name()='StepSizeHint']]",
                                  namespaces=NS, kind=OSP_ANNOTATION):
@@ -500,6 +483,28 @@ class _Editor:
         annotation = etree.SubElement(annotations, SSC + "Annotation", type=OSP_ANNOTATION)
         etree.SubElement(annotation, f"{{{OSP_NAMESPACE}}}StepSizeHint", nsmap={"osp": OSP_NAMESPACE},
                          value=repr(seconds))
+
+    def _step_seconds(self, component, value, what):
+        """value as a component's communication step [s], checked (a problem listed and None when it is wrong)."""
+        if component not in self.elements:
+            self.problems.append(f"{what}: the system has no component {component!r} "
+                                 f"({_close(component, list(self.elements))})")
+            return None
+        try:
+            seconds = _float(value, what) if isinstance(value, str) else float(value)
+        except (SspError, TypeError, ValueError) as error:
+            self.problems.append(str(error) if isinstance(error, SspError) else f"{what} = {value!r} is not a number")
+            return None
+        if not (math.isfinite(seconds) and seconds > 0.0):
+            self.problems.append(f"{what} = {seconds!r} s: a communication step must be a positive finite number")
+            return None
+        if self.structure.step_size is not None:
+            try:
+                step_factor(component, seconds, self.structure.step_size)
+            except SspError as error:
+                self.problems.append(f"{what}: {error}")
+                return None
+        return seconds
 
     # -- writing --------------------------------------------------------------------------------------------
     def write(self, out, name):
