@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from lxml import etree
 
+from auv_cosim.builder.native_system_fmus import build_native_system_fmus
 from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.cli import main
 from auv_cosim.importers import drivers as importers
@@ -116,9 +117,13 @@ def test_ecos_reads_the_same_hint_but_shows_a_period_s_end_from_its_start(archiv
     np.testing.assert_allclose(theirs["current.d_y"], np.sin(0.2 * ahead * H), rtol=0, atol=1e-15)
 
 
-def test_the_system_fmu_steps_the_same_way(archive, runs, tmp_path):
-    """fmpy running the system FMU of the archive: every step, and doSteps of 3 h that cut across the periods."""
-    (path,) = build_system_fmus(archive.parent, [archive.stem], destination=tmp_path)
+@pytest.mark.parametrize("kind", ["pythonfmu", "native"])
+def test_the_system_fmu_steps_the_same_way(archive, runs, tmp_path, kind):
+    """fmpy running the system FMU of the archive (pythonfmu, and the native one in C built from it): every step,
+    and doSteps of 3 h that cut across the periods."""
+    (path,) = build_system_fmus(archive.parent, [archive.stem], destination=tmp_path / "pythonfmu")
+    if kind == "native":
+        (path,) = build_native_system_fmus(path.parent, tmp_path / "native", [archive.stem])
     ours = simulate(archive, stop_time=STOP)
     for interval in (H, 3 * H):
         theirs = fmpy.simulate_fmu(str(path), stop_time=STOP, output_interval=interval)

@@ -102,7 +102,7 @@ def table_source(config, identifier, guid):
                        f"{_c(component['model_identifier'])}, {_c(component['guid'])}, {component['first_column']}, "
                        f"{len(component['outputs'])}, c{index}_output_vrs, {len(inputs)}, c{index}_input_vrs, "
                        f"c{index}_input_sources, c{index}_input_columns, c{index}_input_factors, "
-                       f"c{index}_input_offsets}},")
+                       f"c{index}_input_offsets, {int(component.get('factor', 1))}L}},")
     parameters = [_parameter_entry("coupling", "String", "gauss-seidel", -1, 0)]
     parameters += [_parameter_entry(name, kind, start, component, vr)
                    for name, kind, _, start, _, component, vr in config["parameters"]]

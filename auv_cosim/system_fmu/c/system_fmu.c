@@ -33,6 +33,9 @@
 #include "fmi2_calling_sequence.h"
 #include "system_table.h"
 
+/* the last base step of a run with no stop time (auv_cosim/master/stepping.py, UNBOUNDED) */
+#define UNBOUNDED_STEPS (1L << 62)
+
 /* The master's stepping loop (struct slave, run_steps), the one copy of the master's rule. */
 #include "master_loop.c"
 
@@ -523,9 +526,13 @@ static Run *new_run(System *s)
 
 /* The master loop's table for a coupling: per component its inputs' columns relative to the current row
  * (a source stepped before it in Gauss-Seidel: this step's row, else the previous one). */
-static void use_coupling(Run *run, int coupling)
+static void use_coupling(Run *run, int coupling, int stop_defined, double stop_time)
 {
     size_t at = 0;
+    /* the base steps of the run: a component with a step of its own begins no period ending after them
+     * (auv_cosim/master/stepping.py, last_starts; auv_cosim/system_fmu/system.py, System.steps) */
+    long steps = stop_defined ? (long)floor((stop_time - system_info.start_time) / system_info.step_size + 1e-6)
+                              : -1;
     for (int i = 0; i < system_info.component_count; i++) {
         const ComponentInfo *info = &system_info.components[i];
         slave *entry = &run->slaves[i];
@@ -534,6 +541,9 @@ static void use_coupling(Run *run, int coupling)
         entry->set_real = (values_call)run->inner[i].SetReal;
         entry->get_real = (values_call)run->inner[i].GetReal;
         entry->do_step = (step_call)run->inner[i].DoStep;
+        entry->factor = info->factor > 1 ? info->factor : 1;
+        entry->period = (double)entry->factor * system_info.step_size;
+        entry->last_start = steps < 0 ? UNBOUNDED_STEPS : steps - entry->factor + 1;
         for (size_t k = 0; k < info->input_count; k++) {
             int current = coupling == 0 && info->input_sources[k] < i;
             run->in_index[at + k] = info->input_columns[k] - (current ? 0 : run->width);
@@ -634,7 +644,7 @@ static int start_run(System *s, Run *run)
         }
     }
     run->steps_done = 0;
-    use_coupling(run, s->coupling);
+    use_coupling(run, s->coupling, s->stop_defined, s->stop_time);
     return 0;
 }
 
@@ -1617,7 +1627,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         run->steps_done = (long)p.steps_done;
         run->current = 0;
         memcpy(run->buffer, p.row, (size_t)run->width * sizeof(double));
-        use_coupling(run, strcmp(p.coupling, COUPLINGS[0]) == 0 ? 0 : 1);
+        use_coupling(run, strcmp(p.coupling, COUPLINGS[0]) == 0 ? 0 : 1, p.stop_defined, p.stop_time);
     }
     s->coupling = strcmp(p.coupling, COUPLINGS[0]) == 0 ? 0 : 1;
     s->failed = 0;

@@ -34,6 +34,7 @@ typedef struct {
     const long *input_columns;    /* that output's column */
     const double *input_factors;  /* end = factor * start + offset (SSP 1.0, 5.3.3) */
     const double *input_offsets;
+    long factor;                  /* base steps per communication step of its own (osp:StepSizeHint; 1: every base step) */
 } ComponentInfo;
 
 typedef struct {
