@@ -89,25 +89,6 @@ def _number(value):
 
 
 # -- the system structure ---------------------------------------------------------------------------------------
-def step_size_hints(ssp_path):
-    """{component: step-size hint [s]} of the components of an archive's SSD that carry osp:StepSizeHint."""
-    label = Path(ssp_path).name
-    with open_archive(ssp_path, label) as archive:
-        root = read_xml(archive, SSD_NAME, label)
-    hints = {}
-    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
-        found = component.xpath("ssd:Annotations/ssc:Annotation[@type=$kind]/*[local-name()='StepSizeHint']",
-                                namespaces=NS, kind=OSP_ANNOTATION)
-        if found:
-            text = found[0].get("value")
-            try:
-                hints[component.get("name")] = float(text)
-            except (TypeError, ValueError):
-                raise OspConfigError(f"{label}: component {component.get('name')!r}: osp:StepSizeHint value "
-                                     f"{text!r} is not a number") from None
-    return hints
-
-
 def _checked_step(label, component, hint, base):
     """The hint as a simulator's stepSize: a positive whole multiple of the base step (libcosim steps a
     simulator every stepSize / baseStepSize base steps)."""
@@ -202,7 +183,7 @@ def structure_document(ssp_path, configuration_folder=None, fmu_folder=None):
     if system.step_size is None or system.stop_time is None:
         raise OspConfigError(f"{label}: the SSD gives no {'step (osp:FixedStepAlgorithm baseStepSize)' if system.step_size is None else 'stop time'}, "
                              "which the OSP configuration needs")
-    hints = step_size_hints(ssp_path)
+    hints = {c.name: c.step_size for c in system.components if c.step_size is not None}  # the reader's osp:StepSizeHint
     root = etree.Element(f"{{{STRUCTURE_NAMESPACE}}}OspSystemStructure", nsmap={None: STRUCTURE_NAMESPACE},
                          version=STRUCTURE_VERSION)
     root.append(etree.Comment(f" {system.name}: written by auv-cosim from {label} (ssp/osp.py) "))

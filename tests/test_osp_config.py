@@ -26,7 +26,7 @@ from auv_cosim.importers import drivers
 from auv_cosim.master import simulate
 from auv_cosim.ssp import osp
 from auv_cosim.ssp.scenarios import SYSTEMS
-from auv_cosim.ssp_format.reader import Component, Parameter
+from auv_cosim.ssp_format.reader import Component, Parameter, SspError
 
 OSP = {"o": osp.STRUCTURE_NAMESPACE}
 MD = {"m": osp.MODEL_DESCRIPTION_NAMESPACE}
@@ -308,10 +308,11 @@ def test_a_step_size_hint_becomes_the_simulators_step(native_fmu_dir, tmp_path):
     assert _columns_differing(theirs, ssp, names) == []
     changes = np.nonzero(np.diff(theirs["controller.u"]))[0] + 1  # rows where u took a new value
     assert len(changes) >= 4 and all(row % 8 == changes[0] % 8 for row in changes)
-    for hint, message in ((2.5 * step, "step-size hint .* no whole multiple"), (-8 * step, "step-size hint -0.0008 s is no whole multiple"),
-                          ("fast", "osp:StepSizeHint value 'fast' is not a number")):
+    for hint, error, message in ((2.5 * step, osp.OspConfigError, "step-size hint .* no whole multiple"),
+                                 (-8 * step, SspError, "osp:StepSizeHint value -0.0008 must be a positive finite"),
+                                 ("fast", SspError, "osp:StepSizeHint value")):
         odd = _variant(native_fmu_dir / "benchmark-fast-sta.ssp", tmp_path / "odd.ssp", _step_hint(hint))
-        with pytest.raises(osp.OspConfigError, match=f"component 'controller': {message}"):
+        with pytest.raises(error, match=f"component 'controller': {message}"):  # the SSP reader's, or OSP's own
             osp.write_structure(odd)
 
 
