@@ -51,10 +51,13 @@ CASES = {  # FMU -> parameter sets, each run with recorded inputs in both varian
         {"profile_y": "gauss_markov", "seed": 2 ** 31 - 1, "gm_std": 0.5, "gm_time_constant": 0.7,
          "gm_sample_time": 0.004},
     ],
-    "SignDoSmc": [{}, {"gain_domain": "sigma", **LIMITED}, {"gain_domain": "printed", **BENCHMARK, "K1": 2.0}],
-    "UdeSmc": [{}, LIMITED, {**LIMITED, "anti_windup": False}, BENCHMARK],
+    "SignDoSmc": [{}, {"gain_domain": "sigma", **LIMITED}, {"gain_domain": "printed", **BENCHMARK, "K1": 2.0},
+                  {"integral_gain": 0.4, **LIMITED}, {"integral_gain": -0.3, **LIMITED, "anti_windup": False}],
+    "UdeSmc": [{}, LIMITED, {**LIMITED, "anti_windup": False}, BENCHMARK, {"integral_gain": 0.5, **LIMITED},
+               {"integral_gain": 0.5, **BENCHMARK}],
     "StaSmc": [{}, {"discretisation": "implicit"}, {"discretisation": "implicit", **LIMITED},
-               {"gain_domain": "input", **LIMITED, "anti_windup": False}, {"gain_domain": "printed", **BENCHMARK}],
+               {"gain_domain": "input", **LIMITED, "anti_windup": False}, {"gain_domain": "printed", **BENCHMARK},
+               {"integral_gain": 0.3, "discretisation": "implicit", **LIMITED}, {"integral_gain": 0.2}],
 }
 H = 1e-2  # s
 

@@ -23,7 +23,7 @@ double domain_factor(const char *domain, double sb)
     return 1.0; /* "printed" (the parameter check admits these three) */
 }
 
-int sliding_mode_build(SlidingMode *smc, const Values *p, int anti_windup, Message *message)
+int sliding_mode_build(SlidingMode *smc, const Values *p, Message *message)
 {
     const fmi2ValueReference a_vr[3][3] = {{VR_A11, VR_A12, VR_A13}, {VR_A21, VR_A22, VR_A23},
                                            {VR_A31, VR_A32, VR_A33}};
@@ -62,7 +62,9 @@ int sliding_mode_build(SlidingMode *smc, const Values *p, int anti_windup, Messa
     }
     smc->limited = boolean_value(p, VR_u_saturation);
     smc->u_limit = real_value(p, VR_u_limit);
-    smc->anti_windup = anti_windup;
+    smc->anti_windup = boolean_value(p, VR_anti_windup);
+    smc->integral_gain = real_value(p, VR_integral_gain);
+    smc->xi = smc->error = 0.0;
     smc->sigma = smc->u_eq = smc->u_n = smc->e_hat = smc->u = smc->demand = 0.0;
     return 0;
 }
@@ -155,10 +157,18 @@ static void observer_advance(Observer *o, double sigma, double h, double outward
 static void update(SlidingMode *smc, const double *in)
 {
     const double *s = smc->s, *sa = smc->sa;
+    double s_i = smc->integral_gain;
     double sigma = s[0] * (in[0] - in[3]) + s[1] * (in[1] - in[4]) + s[2] * (in[2] - in[5]); /* (12) */
+    if (s_i != 0.0)
+        sigma += s_i * smc->xi; /* the integral surface */
     smc->sigma = sigma;
-    smc->u_eq = -smc->inv_sb * (sa[0] * in[0] + sa[1] * in[1] + sa[2] * in[2] + smc->k * sigma
-                                - (s[0] * in[6] + s[1] * in[7] + s[2] * in[8])); /* (16) */
+    double bracket = sa[0] * in[0] + sa[1] * in[1] + sa[2] * in[2] + smc->k * sigma
+                     - (s[0] * in[6] + s[1] * in[7] + s[2] * in[8]);
+    if (s_i != 0.0) {
+        smc->error = in[2] - in[5];
+        bracket += s_i * smc->error; /* d/dt of S_I xi */
+    }
+    smc->u_eq = -smc->inv_sb * bracket; /* (16) */
     double u_n = observer_u_n(&smc->observer, sigma);
     smc->u_n = u_n;
     smc->e_hat = -u_n; /* (17) */
@@ -202,7 +212,13 @@ int sliding_mode_step(void *state, double t, double h, const double *inputs, dou
     (void)t;
     (void)message;
     SlidingMode *smc = state;
-    observer_advance(&smc->observer, smc->sigma, h, outward(smc));
+    double out = outward(smc);
+    observer_advance(&smc->observer, smc->sigma, h, out);
+    if (smc->integral_gain != 0.0) {
+        double increment = h * smc->error;
+        if (!winds_up(out, -smc->inv_sb * smc->k * smc->integral_gain * increment))
+            smc->xi += increment;
+    }
     sample(smc, inputs, outputs);
     return 0;
 }
@@ -238,15 +254,18 @@ int sliding_mode_check_state(const SlidingMode *state, const SlidingMode *built,
 {
     const Observer *o = &state->observer;
     if (SAME(s) || SAME(sb) || SAME(inv_sb) || SAME(sa) || SAME(k) || SAME(limited) || SAME(u_limit)
-        || SAME(anti_windup) || SAME(observer.kind) || SAME(observer.factor) || SAME(observer.k1)
+        || SAME(anti_windup) || SAME(integral_gain) || SAME(observer.kind) || SAME(observer.factor) || SAME(observer.k1)
         || SAME(observer.gain) || SAME(observer.k2) || SAME(observer.k3) || SAME(observer.k4)
         || SAME(observer.implicit) || check_sample(state, values, message))
         return 1;
     if (o->kind != OBSERVER_UDE && SAME(observer.integral))
         return 1;
+    if (state->integral_gain == 0.0 && (SAME(xi) || SAME(error)))
+        return 1;
     if (o->kind != OBSERVER_STA && (SAME(observer.v) || SAME(observer.selection) || SAME(observer.h)))
         return 1;
-    return check_finite_field(o->integral, "observer.integral", message)
+    return check_finite_field(state->xi, "xi", message) || check_finite_field(state->error, "error", message)
+           || check_finite_field(o->integral, "observer.integral", message)
            || check_finite_field(o->v, "observer.v", message)
            || check_within(o->selection, -1.0, 1.0, "observer.selection", message)
            || check_within(o->h, 0.0, INFINITY, "observer.h", message);

@@ -1,12 +1,13 @@
 /*
  * Observer-based sliding-mode control, eqs. (12)-(31): controller_fmu/common/sliding_mode.py in C, operation for
  * operation. One plane of order 3:
- *     sigma = S (x - x_r)                                  (12)
- *     u     = u_eq + u_n                                   (14)
- *     u_eq  = -(S B)^-1 [S A x + K sigma - S dx_r/dt]      (16)
- *     u_n   = -e_hat                                       (17)
+ *     sigma = S (x - x_r) + S_I xi,  xi = int (x3 - x_r3) dt            (12), integral surface
+ *     u     = u_eq + u_n                                                (14)
+ *     u_eq  = -(S B)^-1 [S A x + K sigma - S dx_r/dt + S_I (x3 - x_r3)]  (16)
+ *     u_n   = -e_hat                                                    (17)
  * with e_hat from signDO (21), UDE (26) or STA (31), in a gain domain ("sigma", "input", "printed"), an
- * optional output limit with conditional integration of the observer's integrator (anti-windup).
+ * optional output limit with conditional integration of the observer's integrator and of xi (anti-windup).
+ * With S_I = 0 the integral terms are not evaluated: eqs. (12) and (16) operation for operation.
  * Inputs x1..x3, x_r1..x_r3, dx_r1..dx_r3; outputs u, u_eq, u_n, sigma, e_hat.
  */
 #ifndef AUV_COSIM_SLIDING_MODE_H
@@ -35,13 +36,15 @@ typedef struct {
     int limited;        /* u_saturation */
     double u_limit;
     int anti_windup;
+    double integral_gain; /* S_I of the integral surface [1/s] (0: eq. 12) */
+    double xi, error;     /* int (x3 - x_r3) dt and x3 - x_r3 of the last sample; 0 while S_I = 0 */
     double sigma, u_eq, u_n, e_hat, u, demand; /* of the last sample; demand = u_eq + u_n before the clamp */
     Observer observer;
 } SlidingMode;
 
-/* The common part of an SMC FMU from its parameters A, B, S, K, u_saturation, u_limit: S B invertible and
- * S A finite, as laws.SlidingModeController checks them. */
-int sliding_mode_build(SlidingMode *smc, const Values *p, int anti_windup, Message *message);
+/* The common part of an SMC FMU from its parameters A, B, S, K, u_saturation, u_limit, anti_windup,
+ * integral_gain: S B invertible and S A finite, as laws.SlidingModeController checks them. */
+int sliding_mode_build(SlidingMode *smc, const Values *p, Message *message);
 /* domain_factor(domain, S B) of sliding_mode.py for "sigma", "input" or "printed". */
 double domain_factor(const char *domain, double sb);
 

@@ -2,15 +2,15 @@
 
 SMC_VARIABLES are their common variables (nominal model, surface, K, output limit,
 the plane inputs and the outputs); each FMU appends its observer's parameters and
-builds its model with smc_model(observer); those whose observer integrates (UDE, STA)
-also declare ANTI_WINDUP. Each doStep first advances the observer
+builds its model with smc_model(observer); every one declares INTEGRAL_SURFACE (the integral
+sliding surface's S_I, and ANTI_WINDUP for its integrator and the observer's, if the observer integrates). Each doStep first advances the observer
 over the step with the previous sample, then samples the inputs (the states at the
 end of the step, as the master set them); the outputs hold until the next sample.
 """
 from auv_cosim.controller_fmu.common.controller import PLANT_UNITS, plane_input_variables
 from auv_cosim.controller_fmu.common.sliding_mode import SlidingModeController
 from auv_cosim.vehicle.paper_gains import K, SURFACE_Z
-from auv_cosim.fmi.checks import positive
+from auv_cosim.fmi.checks import finite, positive
 from auv_cosim.fmi.description import boolean_parameter, real_output, real_parameter
 from auv_cosim.vehicle import nps_auv2
 from auv_cosim.vehicle.planes import diving_matrices
@@ -42,11 +42,16 @@ SMC_VARIABLES = (
 )
 
 
-# The FMUs whose observer integrates (UDE, STA) declare it; signDO has no integrator to wind up.
 ANTI_WINDUP = boolean_parameter("anti_windup", True, "with u_saturation: conditional integration of the observer's "
-                                "integrator (frozen while u_eq + u_n is beyond +-u_limit and the increment pushes it "
-                                "further out); false: the integrator runs free behind the clamp. No effect without "
-                                "u_saturation")
+                                "integrator (UDE, STA) and of the integral surface's xi (frozen while u_eq + u_n is "
+                                "beyond +-u_limit and the increment pushes it further out); false: the integrators run "
+                                "free behind the clamp. No effect without u_saturation")
+INTEGRAL_GAIN = real_parameter(
+    "integral_gain", 0.0, "1/s", "integral sliding surface: S_I of sigma = S (x - x_r) + S_I int (x3 - x_r3) dt "
+    "(x3: heading psi on the steering plane, depth z on the diving plane); u_eq of eq. (16) gains S_I (x3 - x_r3) in "
+    "its bracket. 0: the surface of eq. (12), bit for bit; for a stable sliding motion S_I has the sign of S3 "
+    "(auv-cosim design --integral places it)", finite)
+INTEGRAL_SURFACE = (ANTI_WINDUP, INTEGRAL_GAIN)  # appended by every SMC FMU after its observer's parameters
 
 
 def smc_model(observer):
@@ -56,6 +61,6 @@ def smc_model(observer):
         b = (p["B1"], p["B2"], p["B3"])
         s = (p["S1"], p["S2"], p["S3"])
         limit = p["u_limit"] if p["u_saturation"] else None
-        anti_windup = p.get(ANTI_WINDUP.name, False)  # signDO: no such parameter, nothing to freeze
-        return SlidingModeController(a, b, s, p["K"], lambda sb: observer(p, sb), limit, anti_windup)
+        return SlidingModeController(a, b, s, p["K"], lambda sb: observer(p, sb), limit, p[ANTI_WINDUP.name],
+                                     p[INTEGRAL_GAIN.name])
     return model

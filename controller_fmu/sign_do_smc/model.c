@@ -1,6 +1,6 @@
 /*
  * SignDoSmc: SMC (16) with the sign(sigma) disturbance observer (21), u_n = -K1 sign(sigma) in the gain
- * domain gain_domain; no integrator, so with u_saturation the clamp alone suffices (no anti-windup).
+ * domain gain_domain; the observer has no integrator: with u_saturation anti_windup freezes the integral surface's xi.
  * controller_fmu/sign_do_smc/fmu.py in C; the law is in sliding_mode.c.
  */
 #include "fmu_variables.h"
@@ -11,7 +11,7 @@ const size_t model_state_size = sizeof(SlidingMode);
 int model_build(void *state, const Values *p, Message *message)
 {
     SlidingMode *smc = state;
-    if (sliding_mode_build(smc, p, 0, message))
+    if (sliding_mode_build(smc, p, message))
         return 1;
     sign_do_build(&smc->observer, real_value(p, VR_K1), string_value(p, VR_gain_domain), smc->sb);
     return 0;

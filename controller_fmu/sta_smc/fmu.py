@@ -2,7 +2,7 @@
 from auv_cosim.controller_fmu.common.sliding_mode import DISCRETISATIONS, GAIN_DOMAINS
 from auv_cosim.controller_fmu.sta_smc.model import Sta
 from auv_cosim.vehicle.paper_gains import K3, K4
-from auv_cosim.controller_fmu.common.smc_fmu import ANTI_WINDUP, SMC_EXPERIMENT, SMC_VARIABLES, smc_model
+from auv_cosim.controller_fmu.common.smc_fmu import INTEGRAL_SURFACE, SMC_EXPERIMENT, SMC_VARIABLES, smc_model
 from auv_cosim.fmi.checks import non_negative
 from auv_cosim.fmi.description import FmuDescription, real_parameter, string_parameter
 from auv_cosim.fmi.slave import ModelSlave
@@ -20,7 +20,7 @@ FMU = FmuDescription(
                          "paper's numbers); 'implicit': the closed-form implicit step of Brogliato, Polyakov & Efimov "
                          "(2020) with the h of the step just made (sigma gain domain only; the first sample, before "
                          "any step, is the explicit one)", DISCRETISATIONS),
-        ANTI_WINDUP),
+        ) + INTEGRAL_SURFACE,
     smc_model(lambda p, sb: Sta(p["K3"], p["K4"], p["gain_domain"], sb, p["discretisation"])),
     experiment=SMC_EXPERIMENT)
 

@@ -11,7 +11,7 @@ const size_t model_state_size = sizeof(SlidingMode);
 int model_build(void *state, const Values *p, Message *message)
 {
     SlidingMode *smc = state;
-    if (sliding_mode_build(smc, p, boolean_value(p, VR_anti_windup), message))
+    if (sliding_mode_build(smc, p, message))
         return 1;
     return ude_build(&smc->observer, real_value(p, VR_tau), real_value(p, VR_K2), smc->sb, message);
 }
