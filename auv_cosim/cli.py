@@ -319,7 +319,7 @@ def _sweep_parser(commands):
 
 DESIGN_OPTIONS = ("plane", "u0", "fin_limit", "fin_rate", "fin_lag", "disturbance", "disturbance_rate", "current",
                   "current_scale", "uncertainty", "reference_rate", "reference_acceleration", "reference_jerk",
-                  "poles", "phase_margin", "margin")  # the arguments of auv_cosim.design.rule.specify
+                  "poles", "phase_margin", "margin", "integral")  # the arguments of auv_cosim.design.rule.specify
 
 
 # The defaults (no current, no uncertainty) give the observers nothing to estimate: said after the design.
@@ -392,6 +392,9 @@ def _design_parser(commands):
     design.add_argument("--poles", type=_pole, nargs=2, metavar="POLE",
                         help="the two sliding poles [rad/s] instead of the bandwidth rule, e.g. --poles -0.5 -0.5, "
                              "'(-0.5+0.2j)' '(-0.5-0.2j)' or '(-1e-3)' (in brackets when not a plain number)")
+    design.add_argument("--integral", action="store_true",
+                        help="integral sliding surface for the three SMCs: sigma gains S_I int (x3 - x_r3), one more "
+                             "sliding pole at -w_s (the rule's double pole a triple); writes integral_gain")
     design.add_argument("--out", type=Path, help="write the controllers' parameters and the verdict to this .ssv "
                                                  "(a design that does not fit too, marked so)")
     design.add_argument("--strict", action="store_true", help="refuse a design that does not fit: exit 2 naming "

@@ -11,6 +11,8 @@ whose ``name`` is the designed plane ("steering" or "diving"). Each parameter is
                            K1 [rad], gain_domain = "input"
     ude     UdeSmc         the same A, B, S, K, u_saturation, u_limit, then tau [s], K2 [1/s]
     sta     StaSmc         the same, then K3 [1], K4 [1/s], gain_domain = "sigma"
+    (the three SMCs, designed with --integral: integral_gain S_I [1/s] after K; without it the set names no
+    integral_gain and the FMUs' default 0, the surface of eq. 12, holds)
     lqi     LqiController  A, B, Kx1..Kx3 [1], Ki [1/s], u_saturation, u_limit [rad]
   With S b = 1 the "input" and "sigma" gain domains coincide (both scale by 1); they are bound
   so that the gains mean what the design says whatever the FMUs' defaults. u_saturation is true
@@ -88,8 +90,10 @@ def _limits(design):
 
 
 def _smc(design, observer):
-    surface = [(f"S{i + 1}", v) for i, v in enumerate(design.smc.surface)]
-    return _plane_model(design) + _designed(surface + [("K", design.smc.k)]) + _limits(design) + _designed(observer)
+    surface = [(f"S{i + 1}", v) for i, v in enumerate(design.smc.surface)] + [("K", design.smc.k)]
+    if design.spec.integral:
+        surface.append(("integral_gain", design.smc.integral_gain))
+    return _plane_model(design) + _designed(surface) + _limits(design) + _designed(observer)
 
 
 DESIGN_GROUPS = {  # group -> (its FMU, its parameters from a PlaneDesign), in the order the set lists them

@@ -6,6 +6,11 @@ stops (the AuvPlant's fin actuator).
 
 1. Surface (auv_cosim.design.surface): regular form S b = 1, so every gain below is in rad of fin;
    the sliding dynamics a double pole at -w_s (critically damped) [note: about -0.6 rad/s].
+   With --integral (integral=True) the surface is an integral surface sigma = S (x - x_r) + S_I int (x3 - x_r3)
+   (auv_cosim.controller_fmu.common.sliding_mode) placed on the plane augmented with that integral
+   (auv_cosim.design.surface.integral_surface): the double pole becomes a triple pole at -w_s, the same place;
+   with poles given, the third goes to -sqrt(|p1 p2|), their natural frequency. Nothing else is tuned: K, tau,
+   K2 and the margin search of point 3 are the rule's, the loops of point 3 then carrying the integral.
 2. Reaching and estimation: K = 2 w_s (eq. 16); UDE 1/tau = 4 w_s with K2 = K (eq. 26 is derived
    with K2 = K) [note].
 3. Bandwidth: w_s is the largest for which every linear loop of the sliding-mode controllers keeps
@@ -50,7 +55,7 @@ from auv_cosim.design.errors import DesignError
 from auv_cosim.design.linear import as_plane, divide_by_s, numerators
 from auv_cosim.design.loops import LinearLaw, margin
 from auv_cosim.design.lqi import INTEGRAL_TIME, bryson_weights, lqi_gains
-from auv_cosim.design.surface import check_poles, sliding_surface
+from auv_cosim.design.surface import check_poles, integral_surface, sliding_surface
 from auv_cosim.vehicle import nps_auv2
 from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
 from auv_cosim.plant_fmu.auv_plant.model import uncertainty_factors
@@ -91,6 +96,7 @@ class Specification:
     phase_margin: float  # deg
     margin: float  # [1]
     u0: float  # m/s (named planes)
+    integral: bool = False  # an integral sliding surface (point 1)
 
 
 def _require(name, value, low, high, unit, low_open=False):
@@ -197,7 +203,7 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
             fin_limit=nps_auv2.FIN_LIMIT, fin_rate=FIN_RATE_LIMIT, fin_lag=FIN_TIME_CONSTANT, disturbance=None,
             disturbance_rate=None, current=None, current_scale=1.0, uncertainty=0.0, reference_rate=None,
             reference_acceleration=None, reference_jerk=None, poles=None, phase_margin=PHASE_MARGIN,
-            margin=MARGIN):
+            margin=MARGIN, integral=False):
     """The Specification of a design; DesignError for anything malformed.
 
     plane: "steering" or "diving" (the NPS AUV II planes at u0 [m/s], z positive up), or any other name
@@ -207,7 +213,8 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
     disturbance_rate |d'|max [rad/s], or current (a profile of auv_cosim.plant_fmu.ocean_current.model.PROFILES, or
     "none") times current_scale [1]. uncertainty p [1], 0 <= p < 1. The reference's limits (of x3: rad or m
     per s, s^2, s^3; default: the 'steps_limited' defaults of the plane's Reference signal). poles: the
-    sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1].
+    sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1]. integral: an integral
+    sliding surface (point 1 of the module docstring).
     """
     u0 = _require("u0", u0, 0.0, MAX_SPEED, "m/s", low_open=True)
     uncertainty = _require("uncertainty", uncertainty, 0.0, 0.99, "")
@@ -223,14 +230,15 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
         _require("fin_rate", fin_rate, 0.0, MAX_FIN_RATE, "rad/s", low_open=True), lag, d, d_rate, source, shape,
         uncertainty, _reference(plane, reference_rate, reference_acceleration, reference_jerk), poles,
         _require("phase_margin", phase_margin, 0.0, 90.0, "deg", low_open=True),
-        _require("margin", margin, 1.0, MAX_MARGIN, ""), u0)
+        _require("margin", margin, 1.0, MAX_MARGIN, ""), u0, bool(integral))
 
 
 # --- the sliding-mode loops and the bandwidth --------------------------------------------------------------
 
 @dataclass(frozen=True)
 class SmcGains:
-    """The shared sliding-mode part: surface S (S b = 1), K [1/s], UDE tau [s] and K2 [1/s]."""
+    """The shared sliding-mode part: surface S (S b = 1), K [1/s], UDE tau [s] and K2 [1/s], the integral
+    surface's S_I [1/s] (0: none)."""
 
     poles: tuple
     bandwidth: float  # w_s [rad/s]
@@ -238,22 +246,38 @@ class SmcGains:
     k: float
     tau: float
     k2: float
+    integral_gain: float = 0.0
 
 
-def smc_gains(a, b, poles):
-    """SmcGains of the rule for sliding poles (points 1-2)."""
-    s = sliding_surface(a, b, poles)
+def smc_gains(a, b, poles, integral=False):
+    """SmcGains of the rule for sliding poles (points 1-2); integral: the integral surface, one more pole at
+    -sqrt(|p1 p2|)."""
     w = math.sqrt(abs(np.prod(poles)))
     k = REACHING_RATIO * w
-    return SmcGains(tuple(complex(p) for p in poles), w, tuple(float(v) for v in s), k, 1.0 / (UDE_RATIO * w), k)
+    if not integral:
+        s = sliding_surface(a, b, poles)
+        return SmcGains(tuple(complex(p) for p in poles), w, tuple(float(v) for v in s), k, 1.0 / (UDE_RATIO * w), k)
+    poles = tuple(complex(p) for p in poles) + (complex(-w),)
+    s, s_i = integral_surface(a, b, poles)
+    return SmcGains(poles, w, tuple(float(v) for v in s), k, 1.0 / (UDE_RATIO * w), k, s_i)
 
 
 def smc_laws(a, gains):
-    """{loop: LinearLaw} of the sliding-mode controllers (auv_cosim.design.loops)."""
+    """{loop: LinearLaw} of the sliding-mode controllers (auv_cosim.design.loops).
+
+    With the integral surface (S b = 1, xi' = x3, sigma = S x + S_I xi): u_eq = -(S A x + K sigma + S_I x3), so
+    D = S A + K S + S_I e3, H = K S_I on xi; UDE adds zeta' = sigma and -(sigma + K2 zeta) / tau."""
     s = np.array(gains.surface)
     u_eq = s @ a + gains.k * s
-    return {"u_eq (signDO, STA)": LinearLaw.static(u_eq),
-            "u_eq + UDE": LinearLaw.integral(s, gains.k2 / gains.tau, u_eq + s / gains.tau)}
+    s_i = gains.integral_gain
+    if not s_i:
+        return {"u_eq (signDO, STA)": LinearLaw.static(u_eq),
+                "u_eq + UDE": LinearLaw.integral(s, gains.k2 / gains.tau, u_eq + s / gains.tau)}
+    e3 = np.eye(s.size)[-1]
+    u_eq = u_eq + s_i * e3
+    ude = LinearLaw(np.array([[0.0, 0.0], [s_i, 0.0]]), np.vstack([e3, s]),
+                    np.array([gains.k * s_i + s_i / gains.tau, gains.k2 / gains.tau]), u_eq + s / gains.tau)
+    return {"u_eq (signDO, STA)": LinearLaw.integral(e3, gains.k * s_i, u_eq), "u_eq + UDE": ude}
 
 
 def smc_margins(spec, gains):
@@ -287,7 +311,8 @@ def _largest_keeping(keeps, grid, what, condition):
 
 def sliding_bandwidth(spec):
     """w_s of point 3: the largest double pole -w_s whose sliding-mode loops keep the phase margin."""
-    return _largest_keeping(lambda w: _keeps_margin(spec, smc_margins(spec, smc_gains(spec.a, spec.b, (-w, -w)))),
+    return _largest_keeping(lambda w: _keeps_margin(spec, smc_margins(spec, smc_gains(spec.a, spec.b, (-w, -w),
+                                                                                         spec.integral))),
                             BANDWIDTHS, "sliding bandwidth w_s [rad/s]",
                             f"{spec.phase_margin:g} deg of phase margin with the fin lag {spec.fin_lag:g} s")
 
@@ -464,7 +489,7 @@ def design(spec):
     if poles is None:
         w = sliding_bandwidth(spec)
         poles = (-w, -w)
-    smc = smc_gains(spec.a, spec.b, poles)
+    smc = smc_gains(spec.a, spec.b, poles, spec.integral)
     plants = mismatches(spec, smc.surface)  # a plant the rule cannot design for is refused before the searches
     margins = smc_margins(spec, smc)
     lqi = lqi_design(spec)

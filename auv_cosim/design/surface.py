@@ -11,6 +11,12 @@ a monic polynomial, which also makes S b = 1: with the Faddeev-LeVerrier terms M
     S [M_0 b, M_1 b, ..., M_(n-1) b] = [1, w_1, ..., w_(n-1)],
 solvable when (A, b) is controllable. S b = 1 puts every observer gain in input units: sigma' =
 -K sigma + e + u_n with e the lumped disturbance in rad of fin (eq. 18 with S b = 1).
+
+Integral surface (integral_surface): sigma = S (x - x_r) + S_I xi with xi' = x3 - x_r3 is the surface
+[S, S_I] of the plane augmented with xi,
+    A_I = [[A, 0], [e3^T, 0]],  b_I = [b; 0]   (state (x, xi), order n + 1),
+so the same placement gives it n sliding poles, S_I b_I = S b = 1 and the zeros of [S, S_I] (sI - A_I)^-1 b_I
+at the poles asked; (A_I, b_I) is controllable when (A, b) is and x3 has no transmission zero at s = 0.
 """
 import numpy as np
 
@@ -39,3 +45,19 @@ def sliding_surface(a, b, poles):
     terms, _ = adjugate_terms(a)
     wanted = np.real(np.poly(poles))
     return np.linalg.solve(np.column_stack([m @ b for m in terms]).T, wanted)
+
+
+def augmented_plane(a, b):
+    """(A_I, b_I): the plane with the integral xi of the tracked state x3 appended (module docstring)."""
+    n = b.size
+    a_i = np.zeros((n + 1, n + 1))
+    a_i[:n, :n] = a
+    a_i[n, n - 1] = 1.0
+    return a_i, np.append(b, 0.0)
+
+
+def integral_surface(a, b, poles):
+    """(S, S_I) with S b = 1 whose sliding dynamics on the augmented plane have the given n poles."""
+    a_i, b_i = augmented_plane(a, b)
+    row = sliding_surface(a_i, b_i, poles)
+    return row[:-1], float(row[-1])

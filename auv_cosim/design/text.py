@@ -36,6 +36,8 @@ def gain_lines(design):
     lines = [
         f"sliding poles: {_poles_text(smc.poles)} rad/s ({rule}); w_s = {smc.bandwidth:.4g} rad/s",
         f"surface S = {_vector(smc.surface)} (S b = 1); K = {REACHING_RATIO:g} w_s = {smc.k:.4g} 1/s",
+    ] + ([f"integral surface: S_I = {smc.integral_gain:.6g} 1/s on int (x3 - x_r3) (one more sliding pole at -w_s)"]
+         if spec.integral else []) + [
         f"signDO: K1 = {spec.margin:g} |e|max = {design.k1:.4g} rad",
         f"UDE:    tau = 1/({UDE_RATIO:g} w_s) = {smc.tau:.4g} s, K2 = K = {smc.k2:.4g} 1/s",
         f"STA:    L = {spec.margin:g} |e'|max = {design.sta_l:.4g} rad/s, K3 = {LEVANT_K3:g} sqrt(L) = "
