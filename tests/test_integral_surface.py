@@ -119,7 +119,7 @@ def _sway_force(a, b, delta):
     return -(a[0][0] * v + b[0] * delta), v
 
 
-def _steady_heading(design, group, force, stop=150.0):
+def _steady_heading(design, group, force, stop=100.0):
     """The mean psi [rad] over the last 30 s (signDO's chattering averaged out), psi_r = 0, on the nominal linear steering plane x' = A x + b delta + (f, 0, 0)
     (exact zero-order-hold steps of H) behind the AuvPlant's fin actuator."""
     a, b = np.array(design.spec.a), np.array(design.spec.b)
