@@ -310,7 +310,8 @@ def _largest_keeping(keeps, grid, what, condition):
 
 
 def sliding_bandwidth(spec):
-    """w_s of point 3: the largest double pole -w_s whose sliding-mode loops keep the phase margin."""
+    """w_s of point 3: the largest double pole -w_s (triple with the integral surface) whose sliding-mode loops
+    keep the phase margin."""
     return _largest_keeping(lambda w: _keeps_margin(spec, smc_margins(spec, smc_gains(spec.a, spec.b, (-w, -w),
                                                                                          spec.integral))),
                             BANDWIDTHS, "sliding bandwidth w_s [rad/s]",
@@ -452,12 +453,13 @@ class PlaneDesign:
 
 
 def _margin_problems(spec, margins):
-    """The loops of given poles that miss the phase margin, and the fastest double pole that keeps it."""
+    """The loops of given poles that miss the phase margin, and the fastest double (triple) pole that keeps it."""
     short = [f"the {name} loop has {m.phase_margin:.1f} deg of phase margin at the fin input"
              for name, m in margins.items() if m.phase_margin < spec.phase_margin]
     if not short:
         return []
-    return [f"{', '.join(short)}, below the {spec.phase_margin:g} deg of the rule: the fastest double sliding pole "
+    poles = "triple" if spec.integral else "double"
+    return [f"{', '.join(short)}, below the {spec.phase_margin:g} deg of the rule: the fastest {poles} sliding pole "
             f"that keeps it is {-sliding_bandwidth(spec):.4g} rad/s"]
 
 
