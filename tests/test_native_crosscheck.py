@@ -57,10 +57,13 @@ CASES = {  # FMU -> parameter sets, each run with recorded inputs in both varian
          "r_bias_0": 0.002, "psi_latency": 7, "q_bias_walk": 0.1, "q_noise_std": 0.2, "q_resolution": 0.05,
          "theta_sample_period": 0.01, "z_latency": 250, "z_bias_walk": 0.01, "seed": 2 ** 31 - 6},
     ],
-    "SignDoSmc": [{}, {"gain_domain": "sigma", **LIMITED}, {"gain_domain": "printed", **BENCHMARK, "K1": 2.0}],
-    "UdeSmc": [{}, LIMITED, {**LIMITED, "anti_windup": False}, BENCHMARK],
+    "SignDoSmc": [{}, {"gain_domain": "sigma", **LIMITED}, {"gain_domain": "printed", **BENCHMARK, "K1": 2.0},
+                  {"integral_gain": 0.4, **LIMITED}, {"integral_gain": -0.3, **LIMITED, "anti_windup": False}],
+    "UdeSmc": [{}, LIMITED, {**LIMITED, "anti_windup": False}, BENCHMARK, {"integral_gain": 0.5, **LIMITED},
+               {"integral_gain": 0.5, **BENCHMARK}],
     "StaSmc": [{}, {"discretisation": "implicit"}, {"discretisation": "implicit", **LIMITED},
-               {"gain_domain": "input", **LIMITED, "anti_windup": False}, {"gain_domain": "printed", **BENCHMARK}],
+               {"gain_domain": "input", **LIMITED, "anti_windup": False}, {"gain_domain": "printed", **BENCHMARK},
+               {"integral_gain": 0.3, "discretisation": "implicit", **LIMITED}, {"integral_gain": 0.2}],
 }
 H = 1e-2  # s
 
