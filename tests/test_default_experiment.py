@@ -16,8 +16,8 @@ from auv_cosim.ssp.scenarios import SYSTEMS
 FMUS = tuple(fmus())
 AUV = (0.0, 100.0, 1e-3)  # section 6 of the paper: the AUV runs [s]
 BENCHMARK = (0.0, 40.0, 1e-4)  # section 3.2.4: the benchmark runs [s]
-SAMPLED_AT_FMPYS_STEP = {"AuvSensors": {f"{channel}_sample_period": 0.128
-                                        for channel in ("v", "r", "psi", "q", "theta", "z")}}
+FMPY_ARGUMENTS = {"AuvSensors": {"output_interval": 0.1, "start_values": {
+    f"{channel}_sample_period": 0.1 for channel in ("v", "r", "psi", "q", "theta", "z")}}}
 
 
 def _experiments_of_systems():
@@ -40,15 +40,21 @@ def test_default_experiment_is_that_of_the_systems_the_fmu_serves(fmu_dir, name)
 
 @pytest.mark.parametrize("name", FMUS)
 def test_fmpy_simulates_each_fmu_alone_over_its_default_experiment(fmu_dir, name):
-    """fmpy.simulate_fmu(path) with no argument: from the start to the stop time, every output finite. fmpy's
-    default output interval is the DefaultExperiment's step doubled until there are at most 1000 rows (0.128 s
-    for the AUV's 100 s at 1 ms), which AuvSensors refuses (fmi2Error) for sample periods it does not divide: its
-    channels are sampled at 0.128 s here (SAMPLED_AT_FMPYS_STEP), the one argument it needs."""
-    result = fmpy.simulate_fmu(str(fmu_dir / f"{name}.fmu"), start_values=SAMPLED_AT_FMPYS_STEP.get(name, {}))
+    """fmpy.simulate_fmu(path) with no argument: from the start to the stop time, every output finite. But
+    AuvSensors, which counts its latency and sample period in base steps and so refuses (fmi2Error, naming the
+    step) a step other than its first: fmpy's default output interval, the DefaultExperiment's step doubled until
+    there are at most 1000 rows (0.128 s for the AUV's 100 s at 1 ms), leaves a last step of 0.032 s. It gets an
+    output interval that divides the horizon and sample periods of that interval (FMPY_ARGUMENTS)."""
+    result = fmpy.simulate_fmu(str(fmu_dir / f"{name}.fmu"), **FMPY_ARGUMENTS.get(name, {}))
     start, stop, _ = BENCHMARK if name == "ThirdOrderPlant" else AUV
     assert result["time"][0] == start and result["time"][-1] == pytest.approx(stop, abs=1e-9)
     for column in result.dtype.names:
         assert all(math.isfinite(value) for value in result[column]), column
+
+
+def test_fmpys_default_output_interval_is_refused_by_the_sensor(fmu_dir):
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        fmpy.simulate_fmu(str(fmu_dir / "AuvSensors.fmu"), start_values=FMPY_ARGUMENTS["AuvSensors"]["start_values"])
 
 
 def test_the_third_order_plant_alone_holds_its_initial_state(fmu_dir):
