@@ -19,6 +19,9 @@ by auv_cosim.ssp.writer (and a test checks the committed ones against it).
   written by ``python -m auv_cosim.ssp.fin_designs``), commands limited to the fins.
 - beside the paper, ``npsauv-<beam|gm|fast1>-<signdo|ude|sta|lqi|mixed>``: the -fins controllers (same designs)
   on the nonlinear 6-DOF NpsAuv with real fins, in physical currents (m/s) that move the water; 100 s at h = 1e-3.
+- beside the paper, ``auv-<slow|fast1|fast2>-<signdo|ude|sta|lqi>-sensors`` and ``npsauv-beam-<...>-sensors``: each
+  -fins (npsauv-beam) system with one AuvSensors between the plant and the controllers (noisy states sampled at
+  20 Hz), the controllers stepped at 20 Hz (their own communication step).
 
 Component order is the Gauss-Seidel order a master uses by default: plant,
 current, reference, then the controllers (the ideal sampled loop u_k = f(x_k, r_k)).
@@ -193,9 +196,11 @@ PLOTS = {
     ),
     "auv": (  # left column the steering plane, right column the diving plane
         PlotPanel("steering: heading", "psi", "rad",
-                  (("plant.psi", "psi", SIGNAL), ("reference.psi_r", "reference psi_r", REFERENCE))),
+                  (("plant.psi", "psi", SIGNAL), ("sensors.psi_m", "measured psi_m", SIGNAL),
+                   ("reference.psi_r", "reference psi_r", REFERENCE))),
         PlotPanel("diving: vertical position (positive up)", "z", "m",
-                  (("plant.z", "z", SIGNAL), ("reference.z_r", "reference z_r", REFERENCE))),
+                  (("plant.z", "z", SIGNAL), ("sensors.z_m", "measured z_m", SIGNAL),
+                   ("reference.z_r", "reference z_r", REFERENCE))),
         PlotPanel("steering: rudder command", "delta_r", "rad", (("steering.u", "delta_r", SIGNAL),), fin_limit=True),
         PlotPanel("diving: stern-plane command", "delta_s", "rad", (("diving.u", "delta_s", SIGNAL),),
                   fin_limit=True),
@@ -657,9 +662,11 @@ NPSAUV_CONTROLLERS["mixed"] = ("ude", "sta")
 
 NPSAUV_PLOT_PANELS = (  # left column the steering plane, right column the diving plane
     PlotPanel("steering: heading", "psi", "rad",
-              (("plant.psi", "psi", SIGNAL), ("reference.psi_r", "reference psi_r", REFERENCE))),
+              (("plant.psi", "psi", SIGNAL), ("sensors.psi_m", "measured psi_m", SIGNAL),
+               ("reference.psi_r", "reference psi_r", REFERENCE))),
     PlotPanel("diving: vertical position (positive up)", "z_up", "m",
-              (("plant.z_up", "z_up = -z", SIGNAL), ("reference.z_r", "reference z_r", REFERENCE))),
+              (("plant.z_up", "z_up = -z", SIGNAL), ("sensors.z_m", "measured z_m", SIGNAL),
+               ("reference.z_r", "reference z_r", REFERENCE))),
     PlotPanel("steering: rudder", "delta_r", "rad", (("steering.u", "command", SIGNAL),
                                                      ("plant.delta_r_applied", "applied", SIGNAL)), fin_limit=True),
     PlotPanel("diving: stern planes", "delta_s", "rad", (("diving.u", "command", SIGNAL),
@@ -735,6 +742,64 @@ def _npsauv_table():
             for current in NPSAUV_CURRENTS for controller in NPSAUV_CONTROLLERS]
 
 
+# --- beside the paper: the -sensors systems, the -fins controllers sampled at 20 Hz on measured states ---------------
+# auv-<current>-<controller>-sensors and npsauv-beam-<controller>-sensors (issue 22): the -fins (npsauv-beam) system
+# itself, with one AuvSensors component between the plant and the controllers. The controllers read the sensor's
+# outputs, never the plant's; the plant's true states are still the system's outputs (the RMS is judged on them).
+# The sensor keeps its defaults (plant_fmu/auv_sensors/README.md: 0.2 deg heading and 2 cm depth white noise, every
+# channel sampled at 20 Hz from the 1 ms base step, no bias, quantisation or latency) with its seed bound; the
+# controllers step at SENSORS_CONTROLLER_STEP (the OSP step-size hint), so each holds its fin command between samples.
+SENSORS_CONTROLLER_STEP = 0.05  # s: the controllers' own communication step, 20 Hz (50 base steps of 1 ms)
+SENSORS_SEED = 1  # the AuvSensors seed every -sensors system binds (channel i draws with seed + i)
+SENSORS_NPSAUV_CURRENTS = ("beam",)  # the npsauv currents with a -sensors system: the beam current of issue 22
+
+
+def _with_sensors(system, name):
+    """The system renamed name, with AuvSensors (component "sensors", after the reference, before the controllers:
+    in Gauss-Seidel order it measures the plant's new states and the controllers read that measurement) fed by the
+    plant's plane states, every controller's x1..x3 rewired to the sensor's outputs and stepped at
+    SENSORS_CONTROLLER_STEP."""
+    plane_states = {"steering": STEERING_STATES, "diving": DIVING_STATES}
+    read = [(plane, end, output) for start, output, plane, end in system.connections
+            if start == "plant" and end in ("x1", "x2", "x3")]  # (controller, its input, the plant output it reads)
+    channel = {(plane, end): plane_states[system.component(plane).plane][int(end[1]) - 1] for plane, end, _ in read}
+    connections = [c for c in system.connections if (c[2], c[3]) not in channel or c[0] != "plant"]
+    connections += [("plant", output, "sensors", channel[plane, end]) for plane, end, output in read]
+    connections += [("sensors", f"{channel[plane, end]}_m", plane, end) for plane, end, _ in read]
+    first_controller = next(k for k, c in enumerate(system.components) if c.controller is not None)
+    components = (system.components[:first_controller]
+                  + (Component("sensors", "AuvSensors", (("seed", SENSORS_SEED),)),)
+                  + tuple(replace(c, step_size=SENSORS_CONTROLLER_STEP) if c.controller is not None else c
+                          for c in system.components[first_controller:]))
+    from auv_cosim.plant_fmu.auv_sensors.model import DEPTH_NOISE, HEADING_NOISE, SAMPLE_PERIOD
+
+    summary = (f"{system.description}; measured by AuvSensors (white noise {math.degrees(HEADING_NOISE):g} deg on "
+               f"the heading, {DEPTH_NOISE * 100:g} cm on the depth, sampled at {1 / SAMPLE_PERIOD:g} Hz, seed "
+               f"{SENSORS_SEED}), the controllers at {1 / SENSORS_CONTROLLER_STEP:g} Hz")
+    title = f"{system.title or system.description}, on sensors at {1 / SENSORS_CONTROLLER_STEP:g} Hz"
+    return replace(system, name=name, components=tuple(components), connections=tuple(connections),
+                   summary=summary, title=title)
+
+
+def _sensors_table(builders):
+    """Every -sensors system: one per -fins system and per npsauv system of SENSORS_NPSAUV_CURRENTS whose
+    controller is a designed one (no mixed), built from its twin's builder (a twin that fails fails it too)."""
+    twins = {name: build for name, build in builders}
+    names = [name for name in twins if name.endswith("-fins")]
+    names += [f"npsauv-{current}-{key}" for current in SENSORS_NPSAUV_CURRENTS for key in designed_controllers()
+              if f"npsauv-{current}-{key}" in twins]
+    return [(_sensors_name(name), functools.partial(_sensors, twins[name], _sensors_name(name))) for name in names]
+
+
+def _sensors_name(twin):
+    """auv-<current>-<controller>-fins -> auv-<current>-<controller>-sensors; npsauv-beam-<c> -> npsauv-beam-<c>-sensors."""
+    return f"{twin.removesuffix('-fins')}-sensors"
+
+
+def _sensors(build_twin, name):
+    return _with_sensors(build_twin(), name)
+
+
 class TableError(ValueError):
     """A system of the table that cannot be built from its entries; the message names the entry and the fix."""
 
@@ -749,6 +814,7 @@ def _builders():
     builders.append(("auv-fast2-mixed", lambda: swap_controller(_auv("fast2", "sta"), "steering", "ude", table={})))
     builders += _fins_table()
     builders += _npsauv_table()
+    builders += _sensors_table(builders)
     return builders
 
 

@@ -141,6 +141,14 @@ def _value_text(fmu, name, kind, value):
     return str(value)
 
 
+def _ssp_unit(unit):
+    """The unit as an SSD may declare it: itself, or None for a unit without SI base-unit exponents (the sensors'
+    bias random walks, per sqrt(s): auv_cosim.builder.fmus.BASE_UNITS), which an ssc:Unit cannot define (SSP 1.0
+    SystemStructureCommon.xsd: its BaseUnit, of integer exponents, is required); its connector then declares no
+    unit (optional in SSP 1.0) and the FMU's model description keeps it."""
+    return unit if unit is not None and fmu_build.BASE_UNITS[unit] is not None else None
+
+
 def _component(elements, component, connector_units):
     """The ssd:Component of a component of the table; connector_units: {(component, connector): unit} of the
     connected inputs and outputs (connector_units), the only inputs and outputs listed."""
@@ -149,7 +157,7 @@ def _component(elements, component, connector_units):
     connectors = _sub(node, "ssd", "Connectors")
     for name, (causality, kind, unit) in interface.items():
         if causality == "parameter":
-            written = unit
+            written = _ssp_unit(unit)
         elif causality in ("input", "output") and (component.name, name) in connector_units:
             written = connector_units[(component.name, name)]
         else:
@@ -241,7 +249,7 @@ def system_document(system):
              endElement=end, endConnector=end_connector)
     parameter_units = {unit for c in system.components for causality, _, unit in fmu_interface(c.fmu).values()
                        if causality == "parameter"}
-    used = sorted((parameter_units | set(units.values())) - {None})
+    used = sorted({_ssp_unit(unit) for unit in parameter_units | set(units.values())} - {None})
     unit_definitions = _sub(root, "ssd", "Units")
     for unit in used:
         _sub(_sub(unit_definitions, "ssc", "Unit", name=unit), "ssc", "BaseUnit", **fmu_build.BASE_UNITS[unit])

@@ -167,7 +167,7 @@ def test_a_controller_joins_the_table_with_one_line_and_gets_the_default_familie
     assert not [name for name in table if "throwaway-fins" in name or name.startswith("npsauv-") and "throwaway"
                 in name]  # no design hook: no -fins or npsauv systems
     assert table.problems == {}
-    assert len(table) == 46 + len(mine)  # the shipped systems are all still there
+    assert len(table) == 62 + len(mine)  # the shipped systems are all still there
 
 
 def test_a_table_controller_runs_on_the_benchmark_as_the_closed_form_says(table_with_throwaway, fmu_dir, tmp_path):
@@ -206,7 +206,8 @@ def test_a_design_hook_naming_a_missing_group_breaks_only_its_own_systems(throwa
     table = scenarios.SystemTable()
     monkeypatch.setattr(scenarios, "SYSTEMS", table)
     broken = sorted(table.problems)
-    assert broken == sorted(f"auv-{c}-throwaway-fins" for c in scenarios.AUV_CURRENTS)
+    assert broken == sorted(f"auv-{c}-throwaway-{kind}" for c in scenarios.AUV_CURRENTS
+                            for kind in ("fins", "sensors"))  # a -sensors system is built from its -fins twin
     for message in table.problems.values():
         assert "design group 'mine'" in message and "python -m auv_cosim.ssp.fin_designs" in message
     with pytest.raises(scenarios.TableError, match="design group 'mine'"):

@@ -170,7 +170,8 @@ def _native_systems(native):
 
 def test_every_system_whose_fmus_all_are_native_has_a_native_variant(native):
     assert _native_systems(native) == sorted(NATIVE_SYSTEMS)
-    assert len(NATIVE_SYSTEMS) == 46  # 6 benchmark, 13 AUV, 12 AUV with designed fins, 15 on the 6-DOF NpsAuv
+    assert len(NATIVE_SYSTEMS) == 62  # 6 benchmark, 13 AUV, 12 AUV with designed fins, 15 on the 6-DOF NpsAuv,
+    # 16 on sensors (12 -fins and 4 npsauv-beam twins)
 
 
 def _covering(systems):

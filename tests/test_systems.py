@@ -33,7 +33,9 @@ PAPER_NAMES = ({f"benchmark-{d}-{c}" for d in ("slow", "fast") for c in CONTROLL
                | {"auv-fast2-mixed"})
 EXPECTED_NAMES = PAPER_NAMES | {f"auv-{d}-lqi" for d in ("slow", "fast1", "fast2")} | {
     f"auv-{d}-{c}-fins" for d in ("slow", "fast1", "fast2") for c in CONTROLLERS + ("lqi",)} | {
-    f"npsauv-{d}-{c}" for d in ("beam", "gm", "fast1") for c in CONTROLLERS + ("lqi", "mixed")}
+    f"npsauv-{d}-{c}" for d in ("beam", "gm", "fast1") for c in CONTROLLERS + ("lqi", "mixed")} | {
+    f"auv-{d}-{c}-sensors" for d in ("slow", "fast1", "fast2") for c in CONTROLLERS + ("lqi",)} | {
+    f"npsauv-beam-{c}-sensors" for c in CONTROLLERS + ("lqi",)}
 FMI_TYPES = ("Real", "Integer", "Boolean", "String")
 CONTROLLER_FMUS = {"SignDoSmc", "UdeSmc", "StaSmc", "LqiController"}
 
