@@ -327,7 +327,7 @@ def _sweep_parser(commands):
 
 DESIGN_OPTIONS = ("plane", "u0", "fin_limit", "fin_rate", "fin_lag", "disturbance", "disturbance_rate", "current",
                   "current_scale", "uncertainty", "reference_rate", "reference_acceleration", "reference_jerk",
-                  "poles", "phase_margin", "margin")  # the arguments of auv_cosim.design.rule.specify
+                  "poles", "phase_margin", "margin", "sample_period", "latency")  # auv_cosim.design.rule.specify's
 
 
 # The defaults (no current, no uncertainty) give the observers nothing to estimate: said after the design.
@@ -390,7 +390,10 @@ def _design_parser(commands):
                ("--reference-acceleration", "bound on its acceleration [rad/s2 or m/s2]"),
                ("--reference-jerk", "bound on its jerk [rad/s3 or m/s3]"),
                ("--phase-margin", "phase margin at the fin input [deg] (default: the rule's, auv_cosim.design.rule)"),
-               ("--margin", "margin on every robust gain (default: the rule's)"))
+               ("--margin", "margin on every robust gain (default: the rule's)"),
+               ("--sample-period", "the controllers' sample period Ts [s], 0 to 10: the phase margin takes in the "
+                                   "hold's delay Ts / 2 (default 0, continuous)"),
+               ("--latency", "the sensors' latency L [s], 0 to 10: a delay the phase margin takes in (default 0)"))
     for flag, text in numbers:
         design.add_argument(flag, type=_number, help=text)
     source = design.add_mutually_exclusive_group()

@@ -15,6 +15,12 @@ the fin input the loop gain is
 its phase margin 180 deg + arg L at every gain crossover |L| = 1 (the smallest one counts). The loop
 counts only if its closed loop (x, delta, xi) is stable: then, by the Nyquist criterion, the phase margin
 measures how much more phase lag (a slower fin, a delay) it takes to destabilise it.
+A sampled controller adds a pure delay T to the loop: the zero-order hold of a controller sampled every Ts
+delays its command by Ts / 2 on average, and a sensor's latency L adds itself, T = Ts / 2 + L (issue 22; the
+hold's half period, e.g. Franklin, Powell and Workman, Digital Control of Dynamic Systems, section 6.3). The
+delay e^{-i w T} leaves |L| and the crossovers as they are and lags the phase by w T rad at each: the margin
+with the delay is the delay-free one minus w_c T (in deg) at the crossover where that is smallest; the delayed
+loop is stable while it stays positive (the delay margin of each crossover, pm / w_c, is not reached).
 """
 import math
 from dataclasses import dataclass
@@ -81,8 +87,8 @@ def closed_loop(a, b, law, lag):
     return np.vstack(rows)
 
 
-def margin(a, b, law, lag):
-    """The Margin of the loop broken at the fin input."""
+def margin(a, b, law, lag, delay=0.0):
+    """The Margin of the loop broken at the fin input, with a pure delay [s] in it (module docstring; 0: none)."""
     if not np.all(np.linalg.eigvals(closed_loop(a, b, law, lag)).real < 0.0):
         return Margin(-math.inf, math.nan)
     magnitude = np.abs(loop_gain(a, b, law, lag, FREQUENCIES)) - 1.0
@@ -92,7 +98,7 @@ def margin(a, b, law, lag):
         w = _crossover(a, b, law, lag, FREQUENCIES[k], FREQUENCIES[k + 1])
         phase = math.degrees(np.angle(loop_gain(a, b, law, lag, [w])[0]))
         pm = (phase + 180.0) % 360.0
-        pm = pm - 360.0 if pm > 180.0 else pm
+        pm = (pm - 360.0 if pm > 180.0 else pm) - math.degrees(w * delay)
         if pm < best.phase_margin:
             best = Margin(pm, w)
     return best

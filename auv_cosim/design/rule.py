@@ -91,6 +91,20 @@ class Specification:
     phase_margin: float  # deg
     margin: float  # [1]
     u0: float  # m/s (named planes)
+    sample_period: float = 0.0  # s: the controllers' sample period Ts (0: continuous, as the 1 ms systems)
+    latency: float = 0.0  # s: the sensors' latency L
+
+    @property
+    def delay(self):
+        """The pure delay [s] the phase margin takes in: the hold's half period plus the latency, Ts / 2 + L
+        (auv_cosim.design.loops)."""
+        return self.sample_period / 2.0 + self.latency
+
+    def margin_text(self):
+        """What the phase margin is measured with, for the messages: the fin lag, and the delay if any."""
+        delay = (f" and the delay {self.delay:g} s (sample period {self.sample_period:g} s / 2 + latency "
+                 f"{self.latency:g} s)" if self.delay else "")
+        return f"{self.phase_margin:g} deg of phase margin with the fin lag {self.fin_lag:g} s{delay}"
 
 
 def _require(name, value, low, high, unit, low_open=False):
@@ -184,6 +198,7 @@ MAX_FIN_LIMIT = math.pi / 2  # rad
 MAX_FIN_RATE = 100.0  # rad/s
 MAX_FIN_LAG = 100.0  # s
 MAX_MARGIN = 100.0  # 1
+MAX_DELAY = 10.0  # s: of a sample period or a latency (an autopilot samples at 1 Hz or faster)
 # a current of more than 100 rad of equivalent fin (the paper's largest, eq. (51), peaks at 7 rad) or changing faster
 # than 1000 rad/s (eq. (51): 9 rad/s) is no current a fin can be designed for; a reference faster than the
 # vehicle's speed range (10 m/s of depth, 10 rad/s of heading) or with an acceleration or jerk beyond 1000 per s^2
@@ -197,7 +212,7 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
             fin_limit=nps_auv2.FIN_LIMIT, fin_rate=FIN_RATE_LIMIT, fin_lag=FIN_TIME_CONSTANT, disturbance=None,
             disturbance_rate=None, current=None, current_scale=1.0, uncertainty=0.0, reference_rate=None,
             reference_acceleration=None, reference_jerk=None, poles=None, phase_margin=PHASE_MARGIN,
-            margin=MARGIN):
+            margin=MARGIN, sample_period=0.0, latency=0.0):
     """The Specification of a design; DesignError for anything malformed.
 
     plane: "steering" or "diving" (the NPS AUV II planes at u0 [m/s], z positive up), or any other name
@@ -207,7 +222,9 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
     disturbance_rate |d'|max [rad/s], or current (a profile of auv_cosim.plant_fmu.ocean_current.model.PROFILES, or
     "none") times current_scale [1]. uncertainty p [1], 0 <= p < 1. The reference's limits (of x3: rad or m
     per s, s^2, s^3; default: the 'steps_limited' defaults of the plane's Reference signal). poles: the
-    sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1].
+    sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1]. sample_period [s] of
+    the controllers and latency [s] of the sensors, 0 to MAX_DELAY each: the phase margin takes in the delay
+    sample_period / 2 + latency (auv_cosim.design.loops).
     """
     u0 = _require("u0", u0, 0.0, MAX_SPEED, "m/s", low_open=True)
     uncertainty = _require("uncertainty", uncertainty, 0.0, 0.99, "")
@@ -223,7 +240,8 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
         _require("fin_rate", fin_rate, 0.0, MAX_FIN_RATE, "rad/s", low_open=True), lag, d, d_rate, source, shape,
         uncertainty, _reference(plane, reference_rate, reference_acceleration, reference_jerk), poles,
         _require("phase_margin", phase_margin, 0.0, 90.0, "deg", low_open=True),
-        _require("margin", margin, 1.0, MAX_MARGIN, ""), u0)
+        _require("margin", margin, 1.0, MAX_MARGIN, ""), u0,
+        _require("sample_period", sample_period, 0.0, MAX_DELAY, "s"), _require("latency", latency, 0.0, MAX_DELAY, "s"))
 
 
 # --- the sliding-mode loops and the bandwidth --------------------------------------------------------------
@@ -257,7 +275,7 @@ def smc_laws(a, gains):
 
 
 def smc_margins(spec, gains):
-    return {name: margin(spec.a, spec.b, law, spec.fin_lag) for name, law in smc_laws(spec.a, gains).items()}
+    return {name: margin(spec.a, spec.b, law, spec.fin_lag, spec.delay) for name, law in smc_laws(spec.a, gains).items()}
 
 
 def _keeps_margin(spec, margins):
@@ -288,8 +306,7 @@ def _largest_keeping(keeps, grid, what, condition):
 def sliding_bandwidth(spec):
     """w_s of point 3: the largest double pole -w_s whose sliding-mode loops keep the phase margin."""
     return _largest_keeping(lambda w: _keeps_margin(spec, smc_margins(spec, smc_gains(spec.a, spec.b, (-w, -w)))),
-                            BANDWIDTHS, "sliding bandwidth w_s [rad/s]",
-                            f"{spec.phase_margin:g} deg of phase margin with the fin lag {spec.fin_lag:g} s")
+                            BANDWIDTHS, "sliding bandwidth w_s [rad/s]", spec.margin_text())
 
 
 # --- LQI at the same margin ----------------------------------------------------------------------------------
@@ -310,16 +327,15 @@ def lqi_design(spec):
     def keeps(e_max):
         g = gains(e_max)
         law = LinearLaw.integral(np.eye(spec.b.size)[-1], g.ki, g.kx)
-        return margin(spec.a, spec.b, law, spec.fin_lag).phase_margin >= spec.phase_margin
+        return margin(spec.a, spec.b, law, spec.fin_lag, spec.delay).phase_margin >= spec.phase_margin
 
     return gains(1.0 / _largest_keeping(lambda x: keeps(1.0 / x), TIGHTNESS, "LQI tightness 1/e_max",
-                                        f"{spec.phase_margin:g} deg of phase margin with the fin lag "
-                                        f"{spec.fin_lag:g} s"))
+                                        spec.margin_text()))
 
 
 def lqi_margin(spec, lqi):
     law = LinearLaw.integral(np.eye(spec.b.size)[-1], lqi.ki, lqi.kx)
-    return margin(spec.a, spec.b, law, spec.fin_lag)
+    return margin(spec.a, spec.b, law, spec.fin_lag, spec.delay)
 
 
 # --- what the reference needs and the lumped disturbance ---------------------------------------------------------

@@ -22,7 +22,9 @@ def specification_lines(spec):
     r = spec.reference
     return [
         f"plane {spec.plane}" + (f" at u0 = {spec.u0:g} m/s" if spec.plane in SIGNALS else " (A, b given)"),
-        f"fins: limit {spec.fin_limit:g} rad, rate {spec.fin_rate:g} rad/s, lag {spec.fin_lag:g} s",
+        f"fins: limit {spec.fin_limit:g} rad, rate {spec.fin_rate:g} rad/s, lag {spec.fin_lag:g} s"
+        + (f"; controllers sampled every {spec.sample_period:g} s, sensor latency {spec.latency:g} s: a delay of "
+           f"{spec.delay:g} s in the phase margin" if spec.delay else ""),
         f"current: |d| <= {spec.disturbance:.4g} rad, |d'| <= {spec.disturbance_rate:.4g} rad/s "
         f"({spec.disturbance_source}); uncertainty +-{spec.uncertainty:.0%} ({len(spec.plants)} plants)",
         f"{signal} reference: |rate| <= {r.rate:g} {unit}/s, |acceleration| <= {r.acceleration:g} {unit}/s2, "
