@@ -26,8 +26,8 @@ by auv_cosim.ssp.writer (and a test checks the committed ones against it).
 Component order is the Gauss-Seidel order a master uses by default: plant,
 current, reference, then the controllers (the ideal sampled loop u_k = f(x_k, r_k)).
 
-Why one file of about 620 lines: the scenarios are one table, the single place every number of every
-system comes from; its blocks (the paper's systems, -fins, npsauv) share the Component, System and
+Why one file of about 870 lines: the scenarios are one table, the single place every number of every
+system comes from; its blocks (the paper's systems, -fins, npsauv, -sensors) share the Component, System and
 controller entries defined here.
 """
 import functools

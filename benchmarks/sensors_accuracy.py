@@ -1,0 +1,152 @@
+"""The -sensors systems against their noise-free -fins (npsauv-beam) twins over the full horizon (issue 22).
+
+    python benchmarks/sensors_accuracy.py [--fmus DIR] [--seeds 1 2] [--stop-time 100] [--markdown FILE]
+
+Each -sensors system's native archive (FMUS/native/<name>.ssp) runs for every seed (the AuvSensors seed, set with
+the edit sensors.seed=S; the table binds 1), its twin once (it has no noise). Per run, over t >= 10 s: the RMS of
+the true heading error psi - psi_r [deg] and of the true depth error z - z_r [m] (the plant's states, not the
+sensor's), and the total variation per second of each applied fin (plant.delta_r_applied, delta_s_applied: the
+target's; the design note's fin TV is the applied rudder's) and of each fin command (steering.u, diving.u) [rad/s].
+Beside the -sensors runs, two runs of the same archive separate the causes: the noise alone (every channel sampled
+and the controllers stepped every base step) and the 20 Hz alone (no noise). The targets are issue 22's: every controller < 1 deg and
+< 0.1 m; UDE, STA and LQI < 0.25 deg and < 2 cm; STA < 0.1 deg; fin TV at most 1.5x the twin's. Prints a Markdown
+table (and writes it to --markdown). Deterministic: the numbers do not depend on the machine's load.
+"""
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+TRANSIENT = 10.0  # s: the issue's "RMS after 10 s"
+HEADING_TARGET = {"signdo": 1.0, "ude": 0.25, "sta": 0.1, "lqi": 0.25}  # deg
+DEPTH_TARGET = {"signdo": 0.1, "ude": 0.02, "sta": 0.02, "lqi": 0.02}  # m
+TV_RATIO_TARGET = 1.5  # fin TV of a -sensors run over its noise-free twin's
+FINS = (("rudder", "steering.u", "plant.delta_r_applied"), ("stern", "diving.u", "plant.delta_s_applied"))
+
+
+def twin_of(name):
+    stem = name.removesuffix("-sensors")
+    return stem if stem.startswith("npsauv-") else f"{stem}-fins"
+
+
+def controller_of(name):
+    return name.removesuffix("-sensors").split("-")[2]
+
+
+def metrics(table):
+    """RMS heading [deg] and depth [m] errors of the true states and the fins' TV [rad/s], over t >= TRANSIENT."""
+    t = table["time"]
+    keep = t >= TRANSIENT - 1e-9
+    depth = "plant.z_up" if "plant.z_up" in table.dtype.names else "plant.z"
+    row = {"heading": math.degrees(math.sqrt(np.mean((table["plant.psi"] - table["reference.psi_r"])[keep] ** 2))),
+           "depth": math.sqrt(np.mean((table[depth] - table["reference.z_r"])[keep] ** 2))}
+    span = t[keep][-1] - t[keep][0]
+    for fin, command, applied in FINS:
+        row[f"{fin}_tv"] = float(np.sum(np.abs(np.diff(table[command][keep]))) / span)
+        row[f"{fin}_applied_tv"] = float(np.sum(np.abs(np.diff(table[applied][keep]))) / span)
+    return row
+
+
+CHANNELS = ("v", "r", "psi", "q", "theta", "z")
+BASE_STEP = 1e-3  # s: the systems' step
+
+
+def variant_edits(variant, seed):
+    """The edits of a run of a -sensors archive: "sensors" as the table has it (seed S); "sampled" the same
+    without noise (20 Hz only); "noisy" the noise with every channel sampled and the controllers stepped every
+    base step (noise only)."""
+    from auv_cosim.ssp_format.edits import Edits
+
+    values = [("sensors.seed", seed)]
+    if variant == "sampled":
+        values += [(f"sensors.{c}_noise_std", 0.0) for c in CHANNELS]
+    if variant == "noisy":
+        values += [(f"sensors.{c}_sample_period", BASE_STEP) for c in CHANNELS]
+        return Edits(set=tuple(values), step_of=(("steering", BASE_STEP), ("diving", BASE_STEP)))
+    return Edits(set=tuple(values))
+
+
+def run(archive, stop_time, edits=None):
+    from auv_cosim.master import simulate
+
+    depth = "plant.z_up" if "npsauv" in archive.name else "plant.z"
+    outputs = ["plant.psi", depth, "reference.psi_r", "reference.z_r", "steering.u", "diving.u",
+               "plant.delta_r_applied", "plant.delta_s_applied"]
+    return metrics(simulate(archive, stop_time=stop_time, outputs=outputs, edits=edits))
+
+
+def verdicts(name, rows, twin):
+    """The targets missed by the worst seed, as text ('all met' when every target is met); the fin TV target on
+    the applied fins (what the actuator does; the command's TV is printed beside it)."""
+    key = controller_of(name)
+    heading, depth = max(r["heading"] for r in rows), max(r["depth"] for r in rows)
+    missed = []
+    if heading >= HEADING_TARGET[key]:
+        missed.append(f"heading {heading:.3f} >= {HEADING_TARGET[key]:g} deg (x{heading / HEADING_TARGET[key]:.2f})")
+    if depth >= DEPTH_TARGET[key]:
+        missed.append(f"depth {depth * 100:.2f} >= {DEPTH_TARGET[key] * 100:g} cm (x{depth / DEPTH_TARGET[key]:.2f})")
+    for fin, *_ in FINS:
+        ratio = max(r[f"{fin}_applied_tv"] for r in rows) / twin[f"{fin}_applied_tv"]
+        if ratio > TV_RATIO_TARGET:
+            missed.append(f"{fin} TV x{ratio:.2f} > x{TV_RATIO_TARGET:g}")
+    return "; ".join(missed) or "all met"
+
+
+def _cells(twin, runs, key, scale, digits):
+    """'twin / noise only / 20 Hz only / sensors' with the seeds' values separated by commas."""
+    def values(rows):
+        return ", ".join(f"{r[key] * scale:.{digits}f}" for r in rows)
+    return (f"{twin[key] * scale:.{digits}f} / {values(runs['noisy'])} / {values(runs['sampled'])} / "
+            f"**{values(runs['sensors'])}**")
+
+
+def markdown(results, seeds):
+    seeds_text = ", ".join(str(s) for s in seeds)
+    lines = [f"Each cell: the -fins twin (no sensor) / noise only (sensor sampled and controllers stepped every 1 ms) / "
+             f"20 Hz only (no noise) / **the -sensors system**; seeds {seeds_text} where there is noise (the 20 Hz "
+             "run without noise draws nothing: its seeds agree). RMS over t >= 10 s of the true states; fin TV of "
+             "the applied fins over t >= 10 s.", "",
+             "| system | heading RMS [deg] | depth RMS [mm] | rudder TV [rad/s] | stern-plane TV [rad/s] | "
+             "commands' TV [rad/s] twin -> sensors (rudder; stern) | targets (worst seed) |",
+             "|---|---|---|---|---|---|---|"]
+    for name, (twin, runs) in results.items():
+        commands = (f"{twin['rudder_tv']:.3f} -> {max(r['rudder_tv'] for r in runs['sensors']):.3f}; "
+                    f"{twin['stern_tv']:.3f} -> {max(r['stern_tv'] for r in runs['sensors']):.3f}")
+        lines.append(f"| {name} | {_cells(twin, runs, 'heading', 1, 3)} | {_cells(twin, runs, 'depth', 1000, 1)} | "
+                     f"{_cells(twin, runs, 'rudder_applied_tv', 1, 3)} | {_cells(twin, runs, 'stern_applied_tv', 1, 3)} "
+                     f"| {commands} | {verdicts(name, runs['sensors'], twin)} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fmus", type=Path, default=ROOT / "fmus", help="the build folder (its native/ archives)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2], help="AuvSensors seeds (default 1 2)")
+    parser.add_argument("--stop-time", type=float, default=100.0, help="horizon [s] (default 100, the systems')")
+    parser.add_argument("--systems", nargs="*", help="-sensors systems (default: all)")
+    parser.add_argument("--markdown", type=Path, help="also write the table to this file")
+    args = parser.parse_args(argv)
+    sys.path.insert(0, str(ROOT))
+    from auv_cosim.ssp.scenarios import SYSTEMS
+
+    names = args.systems or [name for name in SYSTEMS if name.endswith("-sensors")]
+    native = args.fmus / "native"
+    results = {}
+    for name in names:
+        twin = run(native / f"{twin_of(name)}.ssp", args.stop_time)
+        runs = {variant: [run(native / f"{name}.ssp", args.stop_time, variant_edits(variant, seed))
+                          for seed in (args.seeds if variant != "sampled" else args.seeds[:1])]
+                for variant in ("noisy", "sampled", "sensors")}
+        results[name] = (twin, runs)
+        print(f"{name}: {verdicts(name, runs['sensors'], twin)}", file=sys.stderr, flush=True)
+    table = markdown(results, args.seeds)
+    print(table)
+    if args.markdown:
+        args.markdown.write_text(table + "\n")
+
+
+if __name__ == "__main__":
+    main()
