@@ -14,6 +14,7 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
+from auv_cosim.builder.fmus import BASE_UNITS
 from auv_cosim.ssp import writer as systems
 from auv_cosim.cli import main
 from auv_cosim.ssp.scenarios import SYSTEMS, swap_controller
@@ -121,10 +122,11 @@ def test_element_order_and_default_experiment(documents):
         assert system == sorted(system, key=order.index), name
         for component in _components(root):
             children = [etree.QName(child).localname for child in component]
-            assert children in (["Connectors"], ["Connectors", "ParameterBindings"]), f"{name}: {children}"
+            hint = ["Annotations"] if name.endswith("-sensors") and _fmu(component) in CONTROLLER_FMUS else []
+            assert children in (["Connectors"] + hint, ["Connectors", "ParameterBindings"] + hint), f"{name}: {children}"
         names = [c.get("name") for c in _components(root)]
         controllers = [c.get("name") for c in _components(root) if _fmu(c) in CONTROLLER_FMUS]
-        assert names == [n for n in ("plant", "current", "reference") if n in names] + controllers, name
+        assert names == [n for n in ("plant", "current", "reference", "sensors") if n in names] + controllers, name
         experiment = root.find("ssd:DefaultExperiment", NS)
         (algorithm,) = experiment.findall("ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']/"
                                           "osp:Algorithm/osp:FixedStepAlgorithm", NS)
@@ -161,6 +163,8 @@ def test_connectors_and_connections_match_the_fmus(documents, interfaces):
                 assert connector.get("kind") == variable.causality, f"{name}: {connector.get('name')}"
                 assert etree.QName(kind).localname == variable.type
                 unit = joined.get(variable.name, variable.unit)
+                if unit is not None and BASE_UNITS[unit] is None:  # no SI exponents: no ssc:Unit can define it
+                    unit = None
                 assert kind.get("unit") == unit and (unit is None or unit in unit_names)
                 declared[variable.name] = connector
             # every parameter, and the inputs and outputs a connection joins (fmpy wires unconnected inputs)
