@@ -1,6 +1,6 @@
 """The -sensors systems against their noise-free -fins (npsauv-beam) twins over the full horizon (issue 22).
 
-    python benchmarks/sensors_accuracy.py [--fmus DIR] [--seeds 1 2] [--stop-time 100] [--markdown FILE]
+    python benchmarks/sensors_accuracy.py [--fmus DIR] [--seeds 1 2] [--stop-time 100] [--markdown FILE] [--integral]
 
 Each -sensors system's native archive (FMUS/native/<name>.ssp) runs for every seed (the AuvSensors seed, set with
 the edit sensors.seed=S; the table binds 1), its twin once (it has no noise). Per run, over t >= 10 s: the RMS of
@@ -11,6 +11,9 @@ Beside the -sensors runs, two runs of the same archive separate the causes: the 
 and the controllers stepped every base step) and the 20 Hz alone (no noise). The targets are issue 22's: every controller < 1 deg and
 < 0.1 m; UDE, STA and LQI < 0.25 deg and < 2 cm; STA < 0.1 deg; fin TV at most 1.5x the twin's. Prints a Markdown
 table (and writes it to --markdown). Deterministic: the numbers do not depend on the machine's load.
+--integral: the SMC systems only, each plane's controller (in the twin and in every run) with the parameters of the
+same rule's design with the integral sliding surface (auv_cosim.design.rule, integral=True, for the system's design
+current), set as edits as benchmarks/integral_surface.py does: the issue's targets are for that surface.
 """
 import argparse
 import math
@@ -54,13 +57,28 @@ CHANNELS = ("v", "r", "psi", "q", "theta", "z")
 BASE_STEP = 1e-3  # s: the systems' step
 
 
-def variant_edits(variant, seed):
+def integral_settings(name):
+    """((component.parameter, value), ...) of the integral-surface design of the system's SMC on both planes."""
+    from auv_cosim.design.parameter_set import parameter_groups
+    from auv_cosim.design.rule import plane_design
+    from auv_cosim.ssp.scenarios import NPSAUV_CURRENTS, fins_specification
+
+    _, current, key = name.removesuffix("-sensors").split("-")[:3]
+    design_current = NPSAUV_CURRENTS[current].design if name.startswith("npsauv-") else current
+    settings = []
+    for plane in ("steering", "diving"):
+        design = plane_design(**fins_specification(design_current, plane), integral=True)
+        settings += [(f"{plane}.{parameter}", value) for parameter, value in parameter_groups(design)[key]]
+    return tuple(settings)
+
+
+def variant_edits(variant, seed, extra=()):
     """The edits of a run of a -sensors archive: "sensors" as the table has it (seed S); "sampled" the same
     without noise (20 Hz only); "noisy" the noise with every channel sampled and the controllers stepped every
     base step (noise only)."""
     from auv_cosim.ssp_format.edits import Edits
 
-    values = [("sensors.seed", seed)]
+    values = [("sensors.seed", seed), *extra]
     if variant == "sampled":
         values += [(f"sensors.{c}_noise_std", 0.0) for c in CHANNELS]
     if variant == "noisy":
@@ -128,16 +146,21 @@ def main(argv=None):
     parser.add_argument("--stop-time", type=float, default=100.0, help="horizon [s] (default 100, the systems')")
     parser.add_argument("--systems", nargs="*", help="-sensors systems (default: all)")
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
+    parser.add_argument("--integral", action="store_true", help="the SMC systems with the integral-surface design")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from auv_cosim.ssp.scenarios import SYSTEMS
+    from auv_cosim.ssp_format.edits import Edits
 
     names = args.systems or [name for name in SYSTEMS if name.endswith("-sensors")]
+    if args.integral:
+        names = [name for name in names if controller_of(name) != "lqi"]
     native = args.fmus / "native"
     results = {}
     for name in names:
-        twin = run(native / f"{twin_of(name)}.ssp", args.stop_time)
-        runs = {variant: [run(native / f"{name}.ssp", args.stop_time, variant_edits(variant, seed))
+        extra = integral_settings(name) if args.integral else ()
+        twin = run(native / f"{twin_of(name)}.ssp", args.stop_time, Edits(set=extra) if extra else None)
+        runs = {variant: [run(native / f"{name}.ssp", args.stop_time, variant_edits(variant, seed, extra))
                           for seed in (args.seeds if variant != "sampled" else args.seeds[:1])]
                 for variant in ("noisy", "sampled", "sensors")}
         results[name] = (twin, runs)
