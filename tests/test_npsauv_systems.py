@@ -44,7 +44,8 @@ def _variant(fmu_dir, tmp_path, name, overrides, tag):
 
 
 def test_the_systems_are_in_the_table():
-    assert sorted(n for n in SYSTEMS if n.startswith("npsauv-")) == sorted(NAMES)
+    """The 6-DOF systems of the table: these, and their -sensors variants (tests/test_sensor_systems.py)."""
+    assert sorted(n for n in SYSTEMS if n.startswith("npsauv-") and not n.endswith("-sensors")) == sorted(NAMES)
 
 
 @pytest.mark.parametrize("name", NAMES)
