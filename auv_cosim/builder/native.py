@@ -216,12 +216,12 @@ def _guid(fmu, model_description, files):
     return str(uuid.uuid5(GUID_NAMESPACE, f"{fmu}:{digest.hexdigest()}"))
 
 
-def native_model_description(model_description, guid, c_files):
+def native_model_description(model_description, guid, c_files, generation_tool=GENERATION_TOOL):
     """The pythonfmu FMU's modelDescription.xml with what a native FMU changes: its GUID, its generation tool
     and the FMI 2.0 list of source files of its co-simulation interface."""
     root = ET.fromstring(model_description)
     root.set("guid", guid)
-    root.set("generationTool", GENERATION_TOOL)
+    root.set("generationTool", generation_tool)
     co_simulation = root.find("CoSimulation")
     for old in co_simulation.findall("SourceFiles"):
         co_simulation.remove(old)

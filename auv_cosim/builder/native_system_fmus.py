@@ -31,7 +31,7 @@ from pathlib import Path, PurePosixPath
 
 from auv_cosim.builder.fmus import BuildError
 from auv_cosim.builder.licenses import licence_entries
-from auv_cosim.builder.native import build_description, compiler
+from auv_cosim.builder.native import build_description, compiler, native_model_description
 from auv_cosim.fmi import calling_sequence
 from auv_cosim.system_fmu.slave import CONFIG
 
@@ -130,22 +130,6 @@ def _check_layout(config, model_description):
         raise BuildError(f"{config['system']}: result columns that are no outputs of the system FMU")
 
 
-def model_description(pythonfmu_description, guid, c_files):
-    """The pythonfmu system FMU's modelDescription.xml with what the native one changes: its GUID, generation
-    tool and the FMI 2.0 list of source files."""
-    root = ET.fromstring(pythonfmu_description)
-    root.set("guid", guid)
-    root.set("generationTool", GENERATION_TOOL)
-    co_simulation = root.find("CoSimulation")
-    for old in co_simulation.findall("SourceFiles"):
-        co_simulation.remove(old)
-    sources = ET.SubElement(co_simulation, "SourceFiles")
-    for name in c_files:
-        ET.SubElement(sources, "File", name=name)
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
 # -- the binary ------------------------------------------------------------------------------------------
 def _run(command, what):
     result = subprocess.run([str(part) for part in command], capture_output=True, text=True)
@@ -223,7 +207,7 @@ def build_native_system_fmu(system_fmu, destination, common):
         c_files = sorted(COMPILED + (table.name,))  # master_loop.c is included by system_fmu.c
         path = Path(destination) / f"{config['system']}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as fmu:
-            fmu.writestr("modelDescription.xml", model_description(description, guid, c_files))
+            fmu.writestr("modelDescription.xml", native_model_description(description, guid, c_files, GENERATION_TOOL))
             fmu.write(binary, f"binaries/{PLATFORM}/{identifier}.so")
             for name, data in inner + records:
                 fmu.writestr(name, data)
