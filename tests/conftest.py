@@ -11,6 +11,7 @@ from auv_cosim.builder.fmus import build_all
 from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.ssp.writer import write_archives
 from auv_cosim.study import report
+from tests.fmu_host import FmuHost
 from tests.native_support import native_folder
 from tests.shared_builds import built_once, session_folder
 
@@ -87,3 +88,11 @@ def quick_report(fmu_dir, native_fmu_dir, tmp_path_factory):
     FMUs, which give the pythonfmu FMUs' numbers bit for bit (tests/test_native_crosscheck.py)."""
     return built_once(session_folder(tmp_path_factory) / "quick_report",
                       lambda folder: _write_quick_report(folder, fmu_dir))
+
+
+@pytest.fixture(scope="module")
+def host():
+    """A child process that runs FMU calls (tests/fmu_host.py), so that a crash fails the test, not the session."""
+    worker = FmuHost(timeout=60.0)
+    yield worker
+    worker.close()

@@ -374,5 +374,11 @@ def run_calls(parameters=None, inputs=None, steps=(), start_time=0.0):
     return calls
 
 
+def initialised_calls(parameters=None, steps=()):
+    """Instantiate, set up at 0, set the parameters, initialise, then each doStep (t, h) of steps."""
+    calls = [["instantiate"], ["setup", 0.0], ["enter"], ["set", dict(parameters or {})], ["exit"]]
+    return calls + [["step", t, h] for t, h in steps]
+
+
 if __name__ == "__main__":
     worker(Path(sys.argv[1]))

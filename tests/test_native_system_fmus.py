@@ -24,7 +24,7 @@ from fmpy.validation import validate_fmu
 from auv_cosim.builder.native_system_fmus import build_native_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
-from tests.fmu_host import ERROR, FmuHost
+from tests.fmu_host import ERROR, initialised_calls
 from tests.native_support import Driven
 from tests.shared_builds import built_once, session_folder
 
@@ -213,18 +213,6 @@ def test_a_state_of_another_system_is_refused_naming_both(both):
 
 
 # -- errors: the pythonfmu system FMU's messages -------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def host():
-    worker = FmuHost(timeout=60.0)
-    yield worker
-    worker.close()
-
-
-def _calls(parameters=None, steps=()):
-    calls = [["instantiate"], ["setup", 0.0], ["enter"], ["set", dict(parameters or {})], ["exit"]]
-    return calls + [["step", t, h] for t, h in steps]
-
-
 def _failure(host, path, calls):
     results = host.request(path, calls)
     failed = [r for r in results if r["status"] >= ERROR]
@@ -244,9 +232,9 @@ def _failure(host, path, calls):
 ])
 def test_errors_are_the_pythonfmu_system_fmus_messages(host, both, parameters, steps):
     python, native = (folder / "benchmark-fast-sta.fmu" for folder in both)
-    theirs = _failure(host, python, _calls(parameters, steps))
+    theirs = _failure(host, python, initialised_calls(parameters, steps))
     started = time.perf_counter()
-    ours = _failure(host, native, _calls(parameters, steps))
+    ours = _failure(host, native, initialised_calls(parameters, steps))
     assert time.perf_counter() - started < 30.0  # never a hang (the host's own timeout is 60 s)
     assert ours == theirs
 
@@ -255,7 +243,7 @@ def test_calls_out_of_sequence_and_after_an_error_are_refused_as_the_shim_does(h
     calls = [["instantiate"], ["step", 0.0, 1e-4]]
     python, native = (folder / "benchmark-fast-sta.fmu" for folder in both)
     assert _failure(host, native, calls) == _failure(host, python, calls)
-    calls = _calls({"controller.K": -1.0}) + [["step", 0.0, 1e-4]]
+    calls = initialised_calls({"controller.K": -1.0}) + [["step", 0.0, 1e-4]]
     ours = host.request(native, calls, go_on=True)
     theirs = host.request(python, calls, go_on=True)
     assert [(r["status"], r["log"]) for r in ours[-2:]] == [(r["status"], r["log"]) for r in theirs[-2:]]

@@ -23,7 +23,7 @@ from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
 from tests.conftest import PYTHONFMU_SYSTEM_FMUS
-from tests.fmu_host import ERROR, FmuHost
+from tests.fmu_host import ERROR, initialised_calls
 
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEMS = sorted(path.stem for path in (ROOT / "ssp" / "systems").glob("*.ssd"))
@@ -149,18 +149,6 @@ def test_fmpy_plots_the_result(system_fmu_dir, tmp_path):
 
 
 # -- errors --------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def host():
-    worker = FmuHost(timeout=60.0)
-    yield worker
-    worker.close()
-
-
-def _calls(parameters=None, steps=()):
-    calls = [["instantiate"], ["setup", 0.0], ["enter"], ["set", dict(parameters or {})], ["exit"]]
-    return calls + [["step", t, h] for t, h in steps]
-
-
 def _errors(results):
     failed = [r for r in results if r["status"] >= ERROR]
     assert failed, "expected an fmi2Error"
@@ -168,14 +156,16 @@ def _errors(results):
 
 
 def test_a_bad_parameter_is_fmi2error_naming_the_component_and_variable(host, system_fmu_dir):
-    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", _calls({"controller.K": -1.0})))
+    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu",
+                                         initialised_calls({"controller.K": -1.0})))
     assert call == "exit"
     assert "component 'controller' (SignDoSmc.fmu)" not in message  # the STA system's controller is StaSmc
     assert "component 'controller' (StaSmc.fmu)" in message and "K = -1.0" in message
 
 
 def test_a_bad_coupling_is_fmi2error(host, system_fmu_dir):
-    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", _calls({"coupling": "parallel"})))
+    call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu",
+                                         initialised_calls({"coupling": "parallel"})))
     assert call == "exit" and "coupling = 'parallel' must be one of gauss-seidel, jacobi" in message
 
 
@@ -192,7 +182,7 @@ def test_a_bad_step_is_fmi2error(host, system_fmu_dir, steps, expected):
 
 def test_an_inner_failure_names_the_component_the_call_and_the_time(host, system_fmu_dir):
     """A sliding surface of 1e308 makes the controller's output overflow."""
-    calls = _calls({"controller.S1": 1e308}, [(0.0, 1e-4), (1e-4, 1e-4)])
+    calls = initialised_calls({"controller.S1": 1e308}, [(0.0, 1e-4), (1e-4, 1e-4)])
     call, message = _errors(host.request(system_fmu_dir / "benchmark-fast-sta.fmu", calls))
     assert call in ("exit", "step")
     assert "component 'controller' (StaSmc.fmu)" in message and "failed with fmi2Error" in message

@@ -14,7 +14,6 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from lxml import etree
 
-from tests.fmu_host import FmuHost
 
 BASE = "benchmark-fast-ude.ssp"
 SSD = "SystemStructure.ssd"
@@ -24,13 +23,6 @@ TEXTS = ["", "x", "NaN", "-INF", "-1", "0", "1e-3", "0.5", "1e308", "true", "pla
          "input", "output", "parameter", "inout", "2.0", "1.1", "m/s", "rad", "structuralParameter"]
 XML_CHARACTERS = st.characters(blacklist_categories=("Cs", "Cc"))  # what an XML attribute can hold
 DOCTYPE = '<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]>'
-
-
-@pytest.fixture(scope="module")
-def host():
-    worker = FmuHost(timeout=60.0)
-    yield worker
-    worker.close()
 
 
 @pytest.fixture(scope="module")
