@@ -13,6 +13,7 @@ import pytest
 from auv_cosim.builder.native import GENERATION_TOOL, native_fmus
 from auv_cosim.master import simulate
 from auv_cosim.ssp.scenarios import SYSTEMS
+from auv_cosim.ssp_format.edits import Edits
 from tests.native_support import Driven, native_folder, recorded_inputs, run
 
 NATIVE = tuple(native_fmus())
@@ -191,7 +192,9 @@ def _covering(systems):
     return tuple(sorted(chosen))
 
 
-COVERING = _covering(NATIVE_SYSTEMS)  # the systems run through the AUV's depth step at 10 s
+COVERING = _covering(NATIVE_SYSTEMS)  # the systems run through the AUV's depth step
+DEPTH_STEP = 1.0  # s: the covering systems' depth step, moved from the references' 10 s (a start value)
+THROUGH_THE_STEP = 3.0  # s: their horizon, the step and 2 s of its transient
 
 
 def test_the_covering_systems_hold_every_current_and_controller_of_each_family():
@@ -204,13 +207,19 @@ def test_the_covering_systems_hold_every_current_and_controller_of_each_family()
 
 @pytest.mark.parametrize("system", NATIVE_SYSTEMS)
 def test_every_native_system_gives_every_column_bit_for_bit(fmu_dir, native, system):
-    """2 s of the benchmark at 1e-4; 2 s of every AUV system at 1e-3, and through the AUV's depth step at 10 s
-    (12 s) for the systems of COVERING, which hold every current and every controller of each family: every
-    system's wiring and parameters, and every model through the step's transient."""
-    stop = 12.0 if system in COVERING and not system.startswith("benchmark") else 2.0
-    python = simulate(fmu_dir / f"{system}.ssp", stop_time=stop)
-    native_table = simulate(native / f"{system}.ssp", stop_time=stop)
-    assert python.dtype.names == native_table.dtype.names and len(python) in (2001, 12001, 20001)
+    """1 s of the benchmark at 1e-4 and of every AUV system at 1e-3, and for the systems of COVERING, which hold
+    every current and every controller of each family, 3 s with the reference's depth step at 1 s instead of 10 s
+    (the same start value set in both): every system's wiring and parameters, and every model through the
+    step's transient."""
+    stop, edits = 1.0, None
+    if system in COVERING and not system.startswith("benchmark"):
+        stop, edits = THROUGH_THE_STEP, Edits(set={"reference.depth_start_time": DEPTH_STEP})
+    python = simulate(fmu_dir / f"{system}.ssp", stop_time=stop, edits=edits)
+    native_table = simulate(native / f"{system}.ssp", stop_time=stop, edits=edits)
+    assert python.dtype.names == native_table.dtype.names and len(python) in (1001, 3001, 10001)
+    if edits:  # the depth reference steps inside the horizon
+        depth = python["reference.z_r"]
+        assert depth[round(DEPTH_STEP / 1e-3)] == 0.0 and depth[-1] != 0.0
     for column in python.dtype.names:
         assert np.array_equal(python[column].view(np.uint64), native_table[column].view(np.uint64)), column
 

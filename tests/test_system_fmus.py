@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+from fmpy.model_description import ValidationError
 from fmpy.validation import validate_fmu
 
 from auv_cosim.builder.system_fmus import build_system_fmus
@@ -113,12 +114,35 @@ def test_a_bound_parameter_changes_the_run_as_the_master_does(fmu_dir, system_fm
     assert not np.array_equal(default["plant.psi"], theirs["plant.psi"])
 
 
+def _validation_problems(paths):
+    """{path: fmpy's validate_fmu problems} of paths, each name's grammar checked once: validate_fmu in full on
+    the fewest FMUs that hold every variable name of them all (greedily), the others with everything but that
+    check (its Earley parser takes most of validate_fmu's time, and a name's validity depends on the name alone)."""
+    names = {path: {v.name for v in fmpy.read_model_description(str(path)).modelVariables} for path in paths}
+    missing, full = set().union(*names.values()), []
+    while missing:
+        best = max(paths, key=lambda path: len(names[path] & missing))
+        full.append(best)
+        missing -= names[best]
+    problems = {path: validate_fmu(str(path)) for path in full}
+    for path in set(paths) - set(full):
+        try:
+            fmpy.read_model_description(str(path), validate=True, validate_variable_names=False,
+                                        validate_model_structure=True)
+            with zipfile.ZipFile(path) as archive:
+                entries = [info.orig_filename for info in archive.infolist()]
+            problems[path] = [f"{entry}: a backslash in the path" for entry in entries if "\\" in entry]
+        except ValidationError as error:
+            problems[path] = error.problems
+    return {path: found for path, found in problems.items() if found}
+
+
 def test_model_description(fmu_dir, system_fmu_dir, native_system_fmu_dir):
     """validate_fmu is clean; the DefaultExperiment is the system's; the outputs are the CSV's columns, the
     parameters the SSD's bindings at their bound values."""
-    for path in [system_fmu_dir / f"{system}.fmu" for system in PYTHONFMU_SYSTEM_FMUS] + \
-            [native_system_fmu_dir / f"{system}.fmu" for system in SYSTEMS]:
-        assert validate_fmu(str(path)) == [], path
+    paths = [system_fmu_dir / f"{system}.fmu" for system in PYTHONFMU_SYSTEM_FMUS] + \
+        [native_system_fmu_dir / f"{system}.fmu" for system in SYSTEMS]
+    assert _validation_problems(paths) == {}
     path = system_fmu_dir / "auv-fast2-sta.fmu"
     md = fmpy.read_model_description(str(path))
     experiment = md.defaultExperiment
