@@ -52,13 +52,10 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
     out = Path(out)
     check_out_folder(out)  # before the simulations
     refuse_foreign(out, REPORT_FILES)
-    from auv_cosim.study.sweep import Engine
-
-    with Engine(workers=jobs) as engine:  # one local cluster for every section
-        results = Results(mode, run_all(plan_runs(mode), fmus_dir, engine, progress))
-        fins = run_fins(mode, fmus_dir, engine)
-        nonlinear = run_nonlinear(mode, fmus_dir, engine)
-        robustness = run_robustness(mode, fmus_dir, engine)
+    results = Results(mode, run_all(plan_runs(mode), fmus_dir, jobs, progress))
+    fins = run_fins(mode, fmus_dir, jobs)
+    nonlinear = run_nonlinear(mode, fmus_dir, jobs)
+    robustness = run_robustness(mode, fmus_dir, jobs)
     all_settings = settings(mode)
     verdicts = [(claim, evaluate(claim, results, all_settings)) for claim in CLAIMS]
     out.mkdir(parents=True, exist_ok=True)

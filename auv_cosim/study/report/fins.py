@@ -131,12 +131,11 @@ def reduce_fins_run(run, outputs, table):
 
 
 def run_on_engine(work, jobs, progress=False):
-    """The Outcomes of [(archive, Job)] on jobs local Dask workers, or on jobs if it is an open Engine
-    (auv_cosim.study.sweep.engine, as run_all), in the order of work; a run whose simulation failed has status
-    "failed: <first line of its error>"."""
-    from auv_cosim.study.sweep.engine import engine_of
+    """The Outcomes of [(archive, Job)] on jobs local Dask workers (auv_cosim.study.sweep.engine, as run_all),
+    in the order of work; a run whose simulation failed has status "failed: <first line of its error>"."""
+    from auv_cosim.study.sweep import Engine
 
-    with engine_of(jobs) as engine:
+    with Engine(workers=jobs) as engine:
         submitted = [(engine.load(archive), job) for archive, job in work]
         done = {outcome.key: outcome for outcome in engine.run(submitted, chunk=1, progress=progress)}
     outcomes = [done[job.key] for _, job in work]
@@ -154,7 +153,7 @@ def _fins_outcome(run, outcome):
 
 
 def run_fins(mode, fmus_dir, jobs):
-    """FinsResults of every run of fins_runs(mode), simulated on jobs local Dask workers or an open Engine (run_on_engine)."""
+    """FinsResults of every run of fins_runs(mode), simulated on jobs local Dask workers (run_on_engine)."""
     from auv_cosim.study.sweep import Job
 
     runs = fins_runs(mode)

@@ -170,8 +170,8 @@ def reduce_nonlinear_run(run, table):
 
 
 def run_nonlinear(mode, fmus_dir, jobs):
-    """Every run of the section on jobs local Dask workers or an open Engine
-    (auv_cosim.study.report.fins.run_on_engine), at the systems' own step: {NonlinearRun: outcome}, in plan order."""
+    """Every run of the section on jobs local Dask workers (auv_cosim.study.report.fins.run_on_engine), at the
+    systems' own step: {NonlinearRun: outcome}, in plan order."""
     from auv_cosim.study.report.fins import run_on_engine
     from auv_cosim.study.sweep import Job
 

@@ -109,8 +109,7 @@ def _row(controller, sample, names, outcome):
 
 
 def run_robustness(mode, fmus_dir, jobs, runs=None, stop_time=None):
-    """The Study of a report mode (PLAN; runs and stop_time override it) on jobs local Dask workers or an open
-    Engine."""
+    """The Study of a report mode (PLAN; runs and stop_time override it) on jobs local Dask workers."""
     from auv_cosim.study.sweep import Job
     from auv_cosim.study.sweep.sampling import samples
 

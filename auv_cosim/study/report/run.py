@@ -121,10 +121,9 @@ def _archives(runs, fmus_dir, variants):
 
 
 def run_all(runs, fmus_dir, jobs, progress=True):
-    """Simulate every run on jobs local Dask workers, or on jobs if it is an open Engine
-    (auv_cosim.study.sweep.engine), the longest first; returns the outcomes in completion order."""
-    from auv_cosim.study.sweep import Job
-    from auv_cosim.study.sweep.engine import engine_of
+    """Simulate every run on jobs local Dask workers (auv_cosim.study.sweep.engine), the longest first; returns
+    the outcomes in completion order."""
+    from auv_cosim.study.sweep import Engine, Job
 
     fmus_dir = Path(fmus_dir)
     if not fmus_dir.is_dir():
@@ -133,7 +132,7 @@ def run_all(runs, fmus_dir, jobs, progress=True):
     try:
         archives = _archives(runs, fmus_dir, variants)
         ordered = sorted(runs, key=lambda r: -r.cost)
-        with engine_of(jobs) as engine:
+        with Engine(workers=jobs) as engine:
             work = []
             for run in ordered:
                 outputs = recorded_outputs(run)

@@ -13,7 +13,6 @@ FMU's binary) is restarted by its nanny and the scheduler retries the task on an
 (distributed.scheduler.allowed-failures, 3 by default); when that is exhausted (KilledWorker),
 the chunk's jobs are retried one by one, and a job that kills its worker alone is failed.
 """
-import contextlib
 import hashlib
 import logging
 import os
@@ -151,17 +150,6 @@ class InterruptsToTheClient(WorkerPlugin):
     def setup(self, worker=None):
         if threading.current_thread() is threading.main_thread():  # where a Nanny's worker runs its event loop
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-@contextlib.contextmanager
-def engine_of(jobs):
-    """jobs itself if it is an open Engine (one that several studies share, as the report's sections do: a local
-    cluster starts once), else a new local Engine of jobs workers, closed at the end."""
-    if isinstance(jobs, Engine):
-        yield jobs
-    else:
-        with Engine(workers=jobs) as engine:
-            yield engine
 
 
 def _chunks(work, size):
