@@ -4,6 +4,8 @@ system (PLANES), the depth reference's steps, and the benchmark's and each AUV p
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from auv_cosim import registry
 from auv_cosim.ssp.scenarios import SYSTEMS
 from auv_cosim.study import metrics
@@ -30,6 +32,9 @@ PLANES = {
     "diving": Plane("diving", "plant.z", "reference.z_r", "plant.q", "plant.e_z"),
     "steering": Plane("steering", "plant.psi", "reference.psi_r", "plant.r", "plant.e_y"),
 }
+# Each plane's fin: the controller's command and the angle the plant's actuator applies (the -fins plants).
+FIN_SIGNALS = {"steering": ("rudder", "steering.u", "plant.delta_r_applied"),
+               "diving": ("stern", "diving.u", "plant.delta_s_applied")}
 
 
 def reference_defaults():
@@ -126,4 +131,35 @@ def plane_metrics(table, plane, system, h, stop_time):
     row["e_rms"] = metrics.rms(table[lumped][t >= transient])
     if plane == "diving":
         row.update(depth_settling(table, system, stop_time))
+    return row
+
+
+def depth_output(names):
+    """The tracked depth of a table with these columns: the NpsAuv's z_up where it has one, else the AuvPlant's z
+    (both positive up, as reference.z_r)."""
+    return "plant.z_up" if "plant.z_up" in names else PLANES["diving"].output
+
+
+def true_state_outputs(names):
+    """The outputs true_state_metrics reads, from a system's output names (depth_output's choice of depth)."""
+    fins = tuple(name for _, command, applied in FIN_SIGNALS.values() for name in (command, applied))
+    return (PLANES["steering"].output, PLANES["steering"].reference, depth_output(names),
+            PLANES["diving"].reference) + fins
+
+
+def true_state_metrics(table, after):
+    """Over t >= after [s], of the plant's true states (not what a sensor measured): the RMS and the mean of the
+    heading error psi - psi_r [rad] (the mean: a steady offset), the RMS of the depth error z - z_r [m], and per
+    fin (FIN_SIGNALS) the total variation per second of the applied angle, "<fin>_tv", and of the command,
+    "<fin>_command_tv" [rad/s] (auv_cosim.study.metrics.total_variation_rate)."""
+    t = table["time"]
+    keep = t >= after
+    if np.count_nonzero(keep) < 2:
+        raise ValueError(f"fewer than two samples after t = {after:g} s (record spans {t[0]:g}..{t[-1]:g} s)")
+    heading = (table[PLANES["steering"].output] - table[PLANES["steering"].reference])[keep]
+    depth = (table[depth_output(columns(table))] - table[PLANES["diving"].reference])[keep]
+    row = {"heading_rms": metrics.rms(heading), "heading_mean": float(np.mean(heading)), "depth_rms": metrics.rms(depth)}
+    for fin, command, applied in FIN_SIGNALS.values():
+        row[f"{fin}_tv"] = metrics.total_variation_rate(t[keep], table[applied][keep])
+        row[f"{fin}_command_tv"] = metrics.total_variation_rate(t[keep], table[command][keep])
     return row

@@ -38,13 +38,17 @@ def fmt(value):
     return f"{value:.3g}"
 
 
+RELATIONS = {"<=": lambda value, bound: value <= bound, ">=": lambda value, bound: value >= bound,
+             "<": lambda value, bound: value < bound}
+
+
 @dataclasses.dataclass
 class Check:
     """A measured number against a bound: passes when value <relation> bound, never when either is NaN."""
 
     label: str
     value: float
-    relation: str  # "<=" or ">="
+    relation: str  # "<=", ">=" or "<" (strictly below: a target such as "RMS < 1 deg")
     bound: float
     runs: tuple  # the runs the check uses
 
@@ -52,7 +56,7 @@ class Check:
     def passed(self):
         if math.isnan(self.value) or math.isnan(self.bound):
             return False
-        return self.value <= self.bound if self.relation == "<=" else self.value >= self.bound
+        return RELATIONS[self.relation](self.value, self.bound)
 
     def text(self):
         return f"{self.label} = {fmt(self.value)} (rule: {self.relation} {fmt(self.bound)})"
