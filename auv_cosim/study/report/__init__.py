@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from auv_cosim.master.errors import OutputError
+from auv_cosim.master.errors import NotBuilt, OutputError
 from auv_cosim.master.recorders import check_out_folder, record_written, refuse_foreign
 from auv_cosim.study.report.figures import write_figures
 from auv_cosim.study.report.fins import fins_section, run_fins, write_fins_csv, write_fins_figure
@@ -28,7 +28,7 @@ from auv_cosim.study.report.plan import FULL, QUICK, Run, plan_runs, reference_a
 from auv_cosim.study.report.render import (README_BEGIN, README_END, metric_rows, readme_markers, readme_section,
                                            update_readme, write_csv, write_report_md)
 from auv_cosim.study.report.robustness import robustness_section, run_robustness, write_robustness_csv
-from auv_cosim.study.report.run import Results, execute, run_all, write_variant_archive
+from auv_cosim.study.report.run import Results, engine_context, execute, run_all, write_variant_archive
 
 REPORT_FILES = ("report.md", "metrics.csv", "readme-section.md", "summary.png")  # checked before the simulations
 
@@ -52,10 +52,13 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
     out = Path(out)
     check_out_folder(out)  # before the simulations
     refuse_foreign(out, REPORT_FILES)
-    results = Results(mode, run_all(plan_runs(mode), fmus_dir, jobs, progress))
-    fins = run_fins(mode, fmus_dir, jobs)
-    nonlinear = run_nonlinear(mode, fmus_dir, jobs)
-    robustness = run_robustness(mode, fmus_dir, jobs)
+    if not Path(fmus_dir).is_dir():
+        raise NotBuilt(f"FMU folder {fmus_dir}", Path(fmus_dir))  # before a cluster starts
+    with engine_context(None, jobs) as engine:  # one cluster for every section: its workers start once
+        results = Results(mode, run_all(plan_runs(mode), fmus_dir, jobs, progress, engine))
+        fins = run_fins(mode, fmus_dir, jobs, engine)
+        nonlinear = run_nonlinear(mode, fmus_dir, jobs, engine)
+        robustness = run_robustness(mode, fmus_dir, jobs, engine=engine)
     all_settings = settings(mode)
     verdicts = [(claim, evaluate(claim, results, all_settings)) for claim in CLAIMS]
     out.mkdir(parents=True, exist_ok=True)

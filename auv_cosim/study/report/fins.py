@@ -35,7 +35,7 @@ from auv_cosim.study import metrics
 from auv_cosim.study.report.judge import Claim, Setting, better, estimates, evaluate, faster, fmt, precise, smoother
 from auv_cosim.study.report.plan import (AUV_CURRENT_TEXTS, BASELINE_CONTROLLERS, PAPER_AUV_CURRENTS,
                                          PAPER_CONTROLLERS, Run, label, reference_amplitudes)
-from auv_cosim.study.report.run import Results, _decimate
+from auv_cosim.study.report.run import Results, _decimate, engine_context
 from auv_cosim.study.run_metrics import AUV_OUTPUTS, PLANES, plane_metrics
 
 FINS_CONTROLLERS = PAPER_CONTROLLERS + BASELINE_CONTROLLERS  # signDO, UDE, STA and the LQI baseline
@@ -130,14 +130,13 @@ def reduce_fins_run(run, outputs, table):
     return {"status": "ok", "rows": rows, "traces": _decimate(table, outputs)}
 
 
-def run_on_engine(work, jobs, progress=False):
-    """The Outcomes of [(archive, Job)] on jobs local Dask workers (auv_cosim.study.sweep.engine, as run_all),
-    in the order of work; a run whose simulation failed has status "failed: <first line of its error>"."""
-    from auv_cosim.study.sweep import Engine
-
-    with Engine(workers=jobs) as engine:
-        submitted = [(engine.load(archive), job) for archive, job in work]
-        done = {outcome.key: outcome for outcome in engine.run(submitted, chunk=1, progress=progress)}
+def run_on_engine(work, jobs, progress=False, engine=None):
+    """The Outcomes of [(archive, Job)] on the engine given, else on jobs local Dask workers
+    (auv_cosim.study.sweep.engine, as run_all), in the order of work; a run whose simulation failed has status
+    "failed: <first line of its error>"."""
+    with engine_context(engine, jobs) as running:
+        submitted = [(running.load(archive), job) for archive, job in work]
+        done = {outcome.key: outcome for outcome in running.run(submitted, chunk=1, progress=progress)}
     outcomes = [done[job.key] for _, job in work]
     for outcome in outcomes:
         if outcome.status != "ok":
@@ -152,8 +151,9 @@ def _fins_outcome(run, outcome):
     return {"run": run, **outcome.result}
 
 
-def run_fins(mode, fmus_dir, jobs):
-    """FinsResults of every run of fins_runs(mode), simulated on jobs local Dask workers (run_on_engine)."""
+def run_fins(mode, fmus_dir, jobs, engine=None):
+    """FinsResults of every run of fins_runs(mode), simulated on the engine given, else on jobs local Dask workers
+    (run_on_engine)."""
     from auv_cosim.study.sweep import Job
 
     runs = fins_runs(mode)
@@ -168,7 +168,7 @@ def run_fins(mode, fmus_dir, jobs):
             outputs = recorded_outputs(run)
             reduce = functools.partial(reduce_fins_run, run, outputs)
             work.append((archives[run], Job(run, (), run.stop_time, run.step, outputs, reduce)))
-        outcomes = run_on_engine(work, jobs)
+        outcomes = run_on_engine(work, jobs, engine=engine)
         return FinsResults(mode, [_fins_outcome(run, outcome) for run, outcome in zip(runs, outcomes)])
     finally:
         shutil.rmtree(directory, ignore_errors=True)

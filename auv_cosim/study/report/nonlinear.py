@@ -169,8 +169,9 @@ def reduce_nonlinear_run(run, table):
     return {"status": "ok", "row": run_metrics(table, run), "traces": traces}
 
 
-def run_nonlinear(mode, fmus_dir, jobs):
-    """Every run of the section on jobs local Dask workers (auv_cosim.study.report.fins.run_on_engine), at the
+def run_nonlinear(mode, fmus_dir, jobs, engine=None):
+    """Every run of the section on the engine given, else on jobs local Dask workers
+    (auv_cosim.study.report.fins.run_on_engine), at the
     systems' own step: {NonlinearRun: outcome}, in plan order."""
     from auv_cosim.study.report.fins import run_on_engine
     from auv_cosim.study.sweep import Job
@@ -181,7 +182,7 @@ def run_nonlinear(mode, fmus_dir, jobs):
         work = [(_archive(run, fmus_dir, directory, mode.name),
                  Job(run, (), run.stop_time, None, OUTPUTS, functools.partial(reduce_nonlinear_run, run)))
                 for run in runs]
-        outcomes = run_on_engine(work, jobs)
+        outcomes = run_on_engine(work, jobs, engine=engine)
     finally:
         shutil.rmtree(directory, ignore_errors=True)
     return {run: {"run": run, **(outcome.result or {"status": outcome.status, "row": {}, "traces": None})}

@@ -51,7 +51,7 @@ class Study(NamedTuple):
     stop_time: float  # s
     varied: tuple  # names of the varied parameters, component.parameter
     rows: list  # dicts
-    wall: float  # s, the sweep's wall time (cluster start and stop included)
+    wall: float  # s, the sweep's wall time (with the cluster's start and stop when it starts its own)
 
 
 def wilson_interval(successes, trials, z=Z_95):
@@ -108,8 +108,9 @@ def _row(controller, sample, names, outcome):
     return row | dict(zip(names, sample.values))
 
 
-def run_robustness(mode, fmus_dir, jobs, runs=None, stop_time=None):
-    """The Study of a report mode (PLAN; runs and stop_time override it) on jobs local Dask workers."""
+def run_robustness(mode, fmus_dir, jobs, runs=None, stop_time=None, engine=None):
+    """The Study of a report mode (PLAN; runs and stop_time override it) on the engine given, else on jobs local
+    Dask workers."""
     from auv_cosim.study.sweep import Job
     from auv_cosim.study.sweep.sampling import samples
 
@@ -131,7 +132,7 @@ def run_robustness(mode, fmus_dir, jobs, runs=None, stop_time=None):
             work.append((archive, Job((controller, sample.index), parameters, stop_time, mode.auv_step, outputs,
                                       reduce_robustness_run)))
             keys.append((controller, sample, names))
-    outcomes = run_on_engine(work, jobs)
+    outcomes = run_on_engine(work, jobs, engine=engine)
     rows = [_row(controller, sample, names, outcome) for (controller, sample, names), outcome in zip(keys, outcomes)]
     return Study(runs, stop_time, names, rows, time.perf_counter() - began)
 

@@ -120,10 +120,20 @@ def _archives(runs, fmus_dir, variants):
     return archives
 
 
-def run_all(runs, fmus_dir, jobs, progress=True):
-    """Simulate every run on jobs local Dask workers (auv_cosim.study.sweep.engine), the longest first; returns
-    the outcomes in completion order."""
-    from auv_cosim.study.sweep import Engine, Job
+def engine_context(engine, jobs):
+    """A context giving the Engine to run on: the caller's (left running, so that every section of a report shares
+    its workers), or a new one of jobs local workers (auv_cosim.study.sweep.engine)."""
+    import contextlib
+
+    from auv_cosim.study.sweep import Engine
+
+    return contextlib.nullcontext(engine) if engine is not None else Engine(workers=jobs)
+
+
+def run_all(runs, fmus_dir, jobs, progress=True, engine=None):
+    """Simulate every run on the engine given, else on jobs local Dask workers (auv_cosim.study.sweep.engine), the
+    longest first; returns the outcomes in completion order."""
+    from auv_cosim.study.sweep import Job
 
     fmus_dir = Path(fmus_dir)
     if not fmus_dir.is_dir():
@@ -132,13 +142,13 @@ def run_all(runs, fmus_dir, jobs, progress=True):
     try:
         archives = _archives(runs, fmus_dir, variants)
         ordered = sorted(runs, key=lambda r: -r.cost)
-        with Engine(workers=jobs) as engine:
+        with engine_context(engine, jobs) as running:
             work = []
             for run in ordered:
                 outputs = recorded_outputs(run)
                 job = Job(run, (), run.stop_time, run.step, outputs, functools.partial(reduce_report_run, run, outputs))
-                work.append((engine.load(archives[run]), job))
-            return [_report_outcome(outcome) for outcome in engine.run(work, chunk=1, progress=progress)]
+                work.append((running.load(archives[run]), job))
+            return [_report_outcome(outcome) for outcome in running.run(work, chunk=1, progress=progress)]
     finally:
         shutil.rmtree(variants, ignore_errors=True)
 
