@@ -11,6 +11,8 @@ Beside the -sensors runs, two runs of the same archive separate the causes: the 
 and the controllers stepped every base step) and the 20 Hz alone (no noise). The targets are issue 22's: every controller < 1 deg and
 < 0.1 m; UDE, STA and LQI < 0.25 deg and < 2 cm; STA < 0.1 deg; fin TV at most 1.5x the twin's. Prints a Markdown
 table (and writes it to --markdown). Deterministic: the numbers do not depend on the machine's load.
+The variants, the metrics (auv_cosim.study.run_metrics.true_state_metrics) and the targets are those of the report's
+section "With real sensors at 20 Hz" (auv_cosim.study.report.sensors), run here through Edits, one run at a time.
 --integral: the SMC systems only, each plane's controller (in the twin and in every run) with the parameters of the
 same rule's design with the integral sliding surface (auv_cosim.design.rule, integral=True, for the system's design
 current), set as edits as benchmarks/integral_surface.py does: the issue's targets are for that surface.
@@ -20,41 +22,13 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
-TRANSIENT = 10.0  # s: the issue's "RMS after 10 s"
-HEADING_TARGET = {"signdo": 1.0, "ude": 0.25, "sta": 0.1, "lqi": 0.25}  # deg
-DEPTH_TARGET = {"signdo": 0.1, "ude": 0.02, "sta": 0.02, "lqi": 0.02}  # m
-TV_RATIO_TARGET = 1.5  # fin TV of a -sensors run over its noise-free twin's
-FINS = (("rudder", "steering.u", "plant.delta_r_applied"), ("stern", "diving.u", "plant.delta_s_applied"))
+sys.path.insert(0, str(ROOT))
+from auv_cosim.study.report.sensors import (AFTER, TV_RATIO, VARIANTS, controller_of, system_outputs,  # noqa: E402
+                                            targets, twin_of, variant_settings)
+from auv_cosim.study.run_metrics import FIN_SIGNALS, true_state_metrics, true_state_outputs  # noqa: E402
 
-
-def twin_of(name):
-    stem = name.removesuffix("-sensors")
-    return stem if stem.startswith("npsauv-") else f"{stem}-fins"
-
-
-def controller_of(name):
-    return name.removesuffix("-sensors").split("-")[2]
-
-
-def metrics(table):
-    """RMS heading [deg] and depth [m] errors of the true states and the fins' TV [rad/s], over t >= TRANSIENT."""
-    t = table["time"]
-    keep = t >= TRANSIENT - 1e-9
-    depth = "plant.z_up" if "plant.z_up" in table.dtype.names else "plant.z"
-    row = {"heading": math.degrees(math.sqrt(np.mean((table["plant.psi"] - table["reference.psi_r"])[keep] ** 2))),
-           "depth": math.sqrt(np.mean((table[depth] - table["reference.z_r"])[keep] ** 2))}
-    span = t[keep][-1] - t[keep][0]
-    for fin, command, applied in FINS:
-        row[f"{fin}_tv"] = float(np.sum(np.abs(np.diff(table[command][keep]))) / span)
-        row[f"{fin}_applied_tv"] = float(np.sum(np.abs(np.diff(table[applied][keep]))) / span)
-    return row
-
-
-CHANNELS = ("v", "r", "psi", "q", "theta", "z")
-BASE_STEP = 1e-3  # s: the systems' step
+FINS = tuple(fin for fin, _, _ in FIN_SIGNALS.values())  # rudder, stern
 
 
 def integral_settings(name):
@@ -72,44 +46,40 @@ def integral_settings(name):
     return tuple(settings)
 
 
-def variant_edits(variant, seed, extra=()):
-    """The edits of a run of a -sensors archive: "sensors" as the table has it (seed S); "sampled" the same
-    without noise (20 Hz only); "noisy" the noise with every channel sampled and the controllers stepped every
-    base step (noise only)."""
+def variant_edits(name, variant, seed, extra=()):
+    """The edits of a run of a -sensors archive: the variant's settings (auv_cosim.study.report.sensors.VARIANTS:
+    "sensors" as the table has it, "noise-only", "20Hz-only") with the sensor's seed and the extra settings."""
     from auv_cosim.ssp_format.edits import Edits
 
-    values = [("sensors.seed", seed), *extra]
-    if variant == "sampled":
-        values += [(f"sensors.{c}_noise_std", 0.0) for c in CHANNELS]
-    if variant == "noisy":
-        values += [(f"sensors.{c}_sample_period", BASE_STEP) for c in CHANNELS]
-        return Edits(set=tuple(values), step_of=(("steering", BASE_STEP), ("diving", BASE_STEP)))
-    return Edits(set=tuple(values))
+    values, steps = variant_settings(name, variant)
+    settings = (("sensors.seed", seed),) + tuple((f"{c}.{p}", v) for c, p, v in values) + tuple(extra)
+    return Edits(set=settings, step_of=steps)
 
 
-def run(archive, stop_time, edits=None):
+def run(native, name, stop_time, edits=None):
+    """true_state_metrics after AFTER of one run of the system's native archive (native/<name>.ssp)."""
     from auv_cosim.master import simulate
 
-    depth = "plant.z_up" if "npsauv" in archive.name else "plant.z"
-    outputs = ["plant.psi", depth, "reference.psi_r", "reference.z_r", "steering.u", "diving.u",
-               "plant.delta_r_applied", "plant.delta_s_applied"]
-    return metrics(simulate(archive, stop_time=stop_time, outputs=outputs, edits=edits))
+    outputs = true_state_outputs(system_outputs(name))
+    return true_state_metrics(simulate(native / f"{name}.ssp", stop_time=stop_time, outputs=outputs, edits=edits),
+                              AFTER)
 
 
 def verdicts(name, rows, twin):
     """The targets missed by the worst seed, as text ('all met' when every target is met); the fin TV target on
     the applied fins (what the actuator does; the command's TV is printed beside it)."""
-    key = controller_of(name)
-    heading, depth = max(r["heading"] for r in rows), max(r["depth"] for r in rows)
+    heading_target, depth_target = targets(controller_of(name))
+    heading, depth = max(r["heading_rms"] for r in rows), max(r["depth_rms"] for r in rows)
     missed = []
-    if heading >= HEADING_TARGET[key]:
-        missed.append(f"heading {heading:.3f} >= {HEADING_TARGET[key]:g} deg (x{heading / HEADING_TARGET[key]:.2f})")
-    if depth >= DEPTH_TARGET[key]:
-        missed.append(f"depth {depth * 100:.2f} >= {DEPTH_TARGET[key] * 100:g} cm (x{depth / DEPTH_TARGET[key]:.2f})")
-    for fin, *_ in FINS:
-        ratio = max(r[f"{fin}_applied_tv"] for r in rows) / twin[f"{fin}_applied_tv"]
-        if ratio > TV_RATIO_TARGET:
-            missed.append(f"{fin} TV x{ratio:.2f} > x{TV_RATIO_TARGET:g}")
+    if heading >= heading_target:
+        missed.append(f"heading {math.degrees(heading):.3f} >= {math.degrees(heading_target):g} deg "
+                      f"(x{heading / heading_target:.2f})")
+    if depth >= depth_target:
+        missed.append(f"depth {depth * 100:.2f} >= {depth_target * 100:g} cm (x{depth / depth_target:.2f})")
+    for fin in FINS:
+        ratio = max(r[f"{fin}_tv"] for r in rows) / twin[f"{fin}_tv"]
+        if ratio > TV_RATIO:
+            missed.append(f"{fin} TV x{ratio:.2f} > x{TV_RATIO:g}")
     return "; ".join(missed) or "all met"
 
 
@@ -117,7 +87,7 @@ def _cells(twin, runs, key, scale, digits):
     """'twin / noise only / 20 Hz only / sensors' with the seeds' values separated by commas."""
     def values(rows):
         return ", ".join(f"{r[key] * scale:.{digits}f}" for r in rows)
-    return (f"{twin[key] * scale:.{digits}f} / {values(runs['noisy'])} / {values(runs['sampled'])} / "
+    return (f"{twin[key] * scale:.{digits}f} / {values(runs['noise-only'])} / {values(runs['20Hz-only'])} / "
             f"**{values(runs['sensors'])}**")
 
 
@@ -131,10 +101,11 @@ def markdown(results, seeds):
              "commands' TV [rad/s] twin -> sensors (rudder; stern) | targets (worst seed) |",
              "|---|---|---|---|---|---|---|"]
     for name, (twin, runs) in results.items():
-        commands = (f"{twin['rudder_tv']:.3f} -> {max(r['rudder_tv'] for r in runs['sensors']):.3f}; "
-                    f"{twin['stern_tv']:.3f} -> {max(r['stern_tv'] for r in runs['sensors']):.3f}")
-        lines.append(f"| {name} | {_cells(twin, runs, 'heading', 1, 3)} | {_cells(twin, runs, 'depth', 1000, 1)} | "
-                     f"{_cells(twin, runs, 'rudder_applied_tv', 1, 3)} | {_cells(twin, runs, 'stern_applied_tv', 1, 3)} "
+        commands = "; ".join(f"{twin[f'{fin}_command_tv']:.3f} -> "
+                             f"{max(r[f'{fin}_command_tv'] for r in runs['sensors']):.3f}" for fin in FINS)
+        lines.append(f"| {name} | {_cells(twin, runs, 'heading_rms', math.degrees(1.0), 3)} | "
+                     f"{_cells(twin, runs, 'depth_rms', 1000, 1)} | "
+                     f"{_cells(twin, runs, 'rudder_tv', 1, 3)} | {_cells(twin, runs, 'stern_tv', 1, 3)} "
                      f"| {commands} | {verdicts(name, runs['sensors'], twin)} |")
     return "\n".join(lines)
 
@@ -148,7 +119,6 @@ def main(argv=None):
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
     parser.add_argument("--integral", action="store_true", help="the SMC systems with the integral-surface design")
     args = parser.parse_args(argv)
-    sys.path.insert(0, str(ROOT))
     from auv_cosim.ssp.scenarios import SYSTEMS
     from auv_cosim.ssp_format.edits import Edits
 
@@ -159,10 +129,10 @@ def main(argv=None):
     results = {}
     for name in names:
         extra = integral_settings(name) if args.integral else ()
-        twin = run(native / f"{twin_of(name)}.ssp", args.stop_time, Edits(set=extra) if extra else None)
-        runs = {variant: [run(native / f"{name}.ssp", args.stop_time, variant_edits(variant, seed, extra))
-                          for seed in (args.seeds if variant != "sampled" else args.seeds[:1])]
-                for variant in ("noisy", "sampled", "sensors")}
+        twin = run(native, twin_of(name), args.stop_time, Edits(set=extra) if extra else None)
+        runs = {variant: [run(native, name, args.stop_time, variant_edits(name, variant, seed, extra))
+                          for seed in (args.seeds if VARIANTS[variant].noisy else args.seeds[:1])]
+                for variant in ("noise-only", "20Hz-only", "sensors")}
         results[name] = (twin, runs)
         print(f"{name}: {verdicts(name, runs['sensors'], twin)}", file=sys.stderr, flush=True)
     table = markdown(results, args.seeds)

@@ -8,7 +8,8 @@ One module per job:
 - figures: the matplotlib figures;
 - fins: the section "On a vehicle with real fins" (the -fins systems beside the paper: runs, targets, claims, figure);
 - nonlinear: the section "Linear design on the nonlinear vehicle" (the npsauv systems: runs, depth offset, figure);
-- robustness: the section "Robustness: the probability of meeting the spec" (a Monte Carlo sweep of -fins systems).
+- robustness: the section "Robustness: the probability of meeting the spec" (a Monte Carlo sweep of -fins systems);
+- sensors: the section "With real sensors at 20 Hz" (the -sensors systems beside their noise-free twins).
 """
 import os
 import shutil
@@ -29,6 +30,7 @@ from auv_cosim.study.report.render import (README_BEGIN, README_END, metric_rows
                                            update_readme, write_csv, write_report_md)
 from auv_cosim.study.report.robustness import robustness_section, run_robustness, write_robustness_csv
 from auv_cosim.study.report.run import Results, engine_context, execute, run_all, write_variant_archive
+from auv_cosim.study.report.sensors import run_sensors, sensors_section, write_sensors_csv
 
 REPORT_FILES = ("report.md", "metrics.csv", "readme-section.md", "summary.png")  # checked before the simulations
 
@@ -59,6 +61,7 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
         fins = run_fins(mode, fmus_dir, jobs, engine)
         nonlinear = run_nonlinear(mode, fmus_dir, jobs, engine)
         robustness = run_robustness(mode, fmus_dir, jobs, engine=engine)
+        sensors = run_sensors(mode, fmus_dir, jobs, engine)
     all_settings = settings(mode)
     verdicts = [(claim, evaluate(claim, results, all_settings)) for claim in CLAIMS]
     out.mkdir(parents=True, exist_ok=True)
@@ -71,9 +74,10 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
         write_nonlinear_figure(nonlinear, stage)
         write_nonlinear_csv(nonlinear, stage)
         write_robustness_csv(robustness, stage)
+        write_sensors_csv(sensors, stage)
         wall = time.perf_counter() - began
         write_report_md(results, verdicts, stage, wall, jobs, fins_section(fins) + nonlinear_section(nonlinear)
-                        + robustness_section(robustness, mode.name))
+                        + robustness_section(robustness, mode.name) + sensors_section(sensors))
         (stage / "readme-section.md").write_text(readme_section(verdicts, all_settings, mode, out / "summary.png",
                                                                 out))
         paths = _move_in(stage, out)
