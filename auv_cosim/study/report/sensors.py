@@ -224,33 +224,30 @@ class SensorsResults:
 
 def run_sensors(mode, fmus_dir, jobs, engine=None):
     """SensorsResults of every run of sensors_runs(mode) on the engine given, else on jobs local Dask workers
-    (fins.run_on_engine): the built archive of each system, a derived one for each other variant; the seed set as a
-    start value."""
+    (fins.run_on_engine): the built archive of each system, the seed and the variant's sensor settings as start
+    values; a variant that changes the controllers' step runs on an archive derived with it (variant_system)."""
     from auv_cosim.ssp.writer import write_archive
     from auv_cosim.study.sweep import Job
 
     runs = sensors_runs(mode)
     directory = Path(tempfile.mkdtemp(prefix="auvcosim_sensors_"))
     try:
-        archives = {}
+        work = []
         for run in runs:
-            variant = "sensors" if run.variant == "twin" else run.variant
-            system = variant_system(run.system, variant)
             built = Path(fmus_dir) / f"{run.system}.ssp"
             if not built.is_file():
                 raise NotBuilt(built, fmus_dir)
-            if system is SYSTEMS[run.system]:
-                archives[run] = built
-            else:
-                archives[run] = directory / f"{system.name}.ssp"
-                if not archives[run].is_file():
-                    write_archive(system, fmus_dir, directory)
-        work = []
-        for run in runs:
+            parameters, archive = (), built
+            if run.variant != "twin":
+                values, steps = variant_settings(run.system, run.variant)
+                parameters = (("sensors", "seed", run.seed),) + values
+                if steps:  # a component's own step is the SSD's: an archive of its own
+                    archive = directory / f"{run.system}-{run.variant}.ssp"
+                    if not archive.is_file():
+                        write_archive(variant_system(run.system, run.variant), fmus_dir, directory)
             outputs = recorded_outputs(run)
-            seed = () if run.variant == "twin" else (("sensors", "seed", run.seed),)
-            job = Job(run, seed, run.stop_time, None, outputs, functools.partial(reduce_sensors_run, run, outputs))
-            work.append((archives[run], job))
+            reduce = functools.partial(reduce_sensors_run, run, outputs)
+            work.append((archive, Job(run, parameters, run.stop_time, None, outputs, reduce)))
         outcomes = run_on_engine(work, jobs, engine=engine)
     finally:
         shutil.rmtree(directory, ignore_errors=True)
