@@ -93,7 +93,7 @@ def _cells(twin, runs, key, scale, digits):
 
 def markdown(results, seeds):
     seeds_text = ", ".join(str(s) for s in seeds)
-    lines = [f"Each cell: the -fins twin (no sensor) / noise only (sensor sampled and controllers stepped every 1 ms) / "
+    lines = ["Each cell: the -fins twin (no sensor) / noise only (sensor sampled and controllers stepped every 1 ms) / "
              f"20 Hz only (no noise) / **the -sensors system**; seeds {seeds_text} where there is noise (the 20 Hz "
              "run without noise draws nothing: its seeds agree). RMS over t >= 10 s of the true states; fin TV of "
              "the applied fins over t >= 10 s.", "",

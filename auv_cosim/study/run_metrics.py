@@ -158,7 +158,8 @@ def true_state_metrics(table, after):
         raise ValueError(f"fewer than two samples after t = {after:g} s (record spans {t[0]:g}..{t[-1]:g} s)")
     heading = (table[PLANES["steering"].output] - table[PLANES["steering"].reference])[keep]
     depth = (table[depth_output(columns(table))] - table[PLANES["diving"].reference])[keep]
-    row = {"heading_rms": metrics.rms(heading), "heading_mean": float(np.mean(heading)), "depth_rms": metrics.rms(depth)}
+    row = {"heading_rms": metrics.rms(heading), "heading_mean": float(np.mean(heading)),
+           "depth_rms": metrics.rms(depth)}
     for fin, command, applied in FIN_SIGNALS.values():
         row[f"{fin}_tv"] = metrics.total_variation_rate(t[keep], table[applied][keep])
         row[f"{fin}_command_tv"] = metrics.total_variation_rate(t[keep], table[command][keep])

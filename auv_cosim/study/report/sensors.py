@@ -349,14 +349,15 @@ def sensors_claims(mode):
                        f"every controller: the applied fins' TV per second after {AFTER:g} s at most {TV_RATIO:g}x the "
                        "noise-free twin's", names, lambda r, s: [c for n in names for c in smoothness(r, s, n)]))
     watched = [n for n in names if observed(n)]
-    candidates.append(("sensors-estimates", "Figs. 12, abstract", "STA and UDE precisely estimate the lumped uncertainty",
+    candidates.append(("sensors-estimates", "Figs. 12, abstract",
+                       "STA and UDE precisely estimate the lumped uncertainty",
                        f"STA and UDE on the plane systems: RMS(e - e_hat) <= {fmt(ESTIMATES)} RMS(e), both planes (the "
                        "report's rule)", watched, lambda r, s: [c for n in watched for c in estimation(r, s, n)]))
     beam = [n for n in names if SYSTEMS[n].family == "npsauv" and SYSTEMS[n].current == "beam"]
     candidates.append(("sensors-beam-offset", "Sec. 6; issue 22",
                        "it rejects unpredictable disturbances due to fast and high magnitude underwater ocean currents",
-                       f"every controller on the 6-DOF vehicle in the beam current: |mean heading error| after {AFTER:g}"
-                       f" s < {fmt(math.degrees(BEAM_OFFSET))} deg", beam,
+                       "every controller on the 6-DOF vehicle in the beam current: |mean heading error| after "
+                       f"{AFTER:g} s < {fmt(math.degrees(BEAM_OFFSET))} deg", beam,
                        lambda r, s: [beam_offset(r, s, n) for n in beam]))
     return [Claim(identifier, source, quote, rule, checks) for identifier, source, quote, rule, held, checks
             in candidates if held]
@@ -412,48 +413,55 @@ def write_sensors_csv(results, out):
 
 # --- the section of report.md -------------------------------------------------------------------------------------
 
-def _values(results, runs, scope, metric, scale):
-    """The runs' values, comma-separated ('-' for none; 'failed' for a failed run)."""
+def _values(results, runs, number):
+    """number(run) of each run, comma-separated ('-' for none; 'failed' for a failed run)."""
     if not runs:
         return "-"
-    return ", ".join(fmt(results.measured(r, scope, metric) * scale) if results.status(r) == "ok" else "failed"
-                     for r in runs)
+    return ", ".join(fmt(number(r)) if results.status(r) == "ok" else "failed" for r in runs)
 
 
-def _cell(results, name, scope, metric, scale=1.0):
-    """'twin / noise only / 20 Hz only / **sensors**' (the variants the plan runs), each seed's value."""
+def _variant_cells(results, name, number):
+    """'twin / noise only / 20 Hz only / **sensors**' (the variants the plan runs) of number(run), each seed's."""
     plan = results.plan
-    parts = [_values(results, [results.twin_run(name)], scope, metric, scale)]
+    parts = [_values(results, [results.twin_run(name)], number)]
     for variant in plan.variants + ("sensors",):
         seeds = plan.seeds if VARIANTS[variant].noisy else plan.seeds[:1]
-        text = _values(results, [results.sensors_run(name, variant, s) for s in seeds], scope, metric, scale)
+        text = _values(results, [results.sensors_run(name, variant, s) for s in seeds], number)
         parts.append(f"**{text}**" if variant == "sensors" else text)
     return " / ".join(parts)
 
 
-def _estimation_cell(results, name, plane):
-    """RMS(e - e_hat) / RMS(e) of the twin -> the -sensors run (seeds), '-' without an observer or on the NpsAuv."""
-    def ratio(run):
-        return results.measured(run, plane, "estimation_rms") / results.measured(run, plane, "e_rms")
+def _cell(results, name, metric, scale=1.0):
+    """_variant_cells of a true-state metric times scale."""
+    return _variant_cells(results, name, lambda run: results.measured(run, VEHICLE, metric) * scale)
 
-    runs = [results.sensors_run(name, "sensors", s) for s in results.plan.seeds]
-    if all(math.isnan(ratio(r)) for r in runs):
+
+def _estimation_cell(results, name, plane):
+    """_variant_cells of RMS(e - e_hat) / RMS(e); '-' where the report does not judge estimation (observed)."""
+    if not observed(name):
         return "-"
-    return f"{fmt(ratio(results.twin_run(name)))} -> " + ", ".join(fmt(ratio(r)) for r in runs)
+    return _variant_cells(results, name, lambda run: results.measured(run, plane, "estimation_rms")
+                          / results.measured(run, plane, "e_rms"))
+
+
+def _commands_cell(results, name):
+    """The commands' TV of the twin -> the -sensors runs (seeds), rudder; stern."""
+    runs = [results.sensors_run(name, "sensors", s) for s in results.plan.seeds]
+    parts = []
+    for fin in ("rudder", "stern"):
+        def number(run, fin=fin):
+            return results.measured(run, VEHICLE, f"{fin}_command_tv")
+        parts.append(f"{_values(results, [results.twin_run(name)], number)} -> {_values(results, runs, number)}")
+    return "; ".join(parts)
 
 
 def _table_rows(results):
     rows = []
     for name in plan_systems(results.plan):
-        offset = (_cell(results, name, VEHICLE, "heading_mean", math.degrees(1.0))
-                  if SYSTEMS[name].family == "npsauv" else "-")
-        rows.append((name, _cell(results, name, VEHICLE, "heading_rms", math.degrees(1.0)),
-                     _cell(results, name, VEHICLE, "depth_rms", 100.0), _cell(results, name, VEHICLE, "rudder_tv"),
-                     _cell(results, name, VEHICLE, "stern_tv"),
-                     f"{_values(results, [results.twin_run(name)], VEHICLE, 'rudder_command_tv', 1.0)} -> "
-                     f"{_values(results, [results.sensors_run(name, 'sensors', s) for s in results.plan.seeds], VEHICLE, 'rudder_command_tv', 1.0)}; "
-                     f"{_values(results, [results.twin_run(name)], VEHICLE, 'stern_command_tv', 1.0)} -> "
-                     f"{_values(results, [results.sensors_run(name, 'sensors', s) for s in results.plan.seeds], VEHICLE, 'stern_command_tv', 1.0)}",
+        offset = _cell(results, name, "heading_mean", math.degrees(1.0)) if SYSTEMS[name].family == "npsauv" else "-"
+        rows.append((name, _cell(results, name, "heading_rms", math.degrees(1.0)),
+                     _cell(results, name, "depth_rms", 100.0),
+                     _cell(results, name, "rudder_tv"), _cell(results, name, "stern_tv"), _commands_cell(results, name),
                      offset, _estimation_cell(results, name, "steering"), _estimation_cell(results, name, "diving")))
     return rows
 
@@ -497,11 +505,13 @@ def sensors_section(results):
              "NpsAuv has none, so '-'). These runs enter no verdict of the paper's sections above.", ""]
     if mode.name == "quick":
         lines += [f"**Quick mode**: only {', '.join(plan_systems(plan))}, {plan.stop_time:g} s, seed {seeds}.", ""]
-    lines += [f"Each cell: {order}; the seeds' values separated by commas.", "",
+    lines += [f"Each cell: {order}; the seeds' values separated by commas. The estimation ratio only for the "
+              "plane systems of STA and UDE (the runs the rule judges).", "",
               table_md(("system", "heading RMS [deg]", "depth RMS [cm]", "applied rudder TV [rad/s]",
                         "applied stern-plane TV [rad/s]", "commands' TV [rad/s] twin -> sensors (rudder; stern)",
-                        "mean heading error [deg]", "steering RMS(e - e_hat)/RMS(e) twin -> sensors",
-                        "diving RMS(e - e_hat)/RMS(e) twin -> sensors"), _table_rows(results)), "",
+                        "mean heading error [deg]", "steering RMS(e - e_hat) / RMS(e)",
+                        "diving RMS(e - e_hat) / RMS(e)"),
+                       _table_rows(results)), "",
               "### The paper's claims on sensors", "",
               f"Issue 22's targets as the report's rules, under every seed ({seeds}): a claim holds when every check "
               "passes under every seed. Every check names the noise-free twin's number beside it.", ""]
