@@ -181,3 +181,8 @@ def test_the_quick_report_writes_the_section(quick_report, native_fmu_dir):
     ratio = float(theirs["rudder_tv"]) / float(twin["rudder_tv"])
     assert f"applied rudder TV / the twin's, {PLANE_SYSTEM} [sensors, seed 1]" in section
     assert ("ok" if ratio <= 1.5 else "FAIL") + f": applied rudder TV / the twin's, {PLANE_SYSTEM}" in section
+    import matplotlib.image
+
+    image = matplotlib.image.imread(out / sensors.FOLDER / f"sensors-{sensors.FIGURE_SYSTEM}.png")
+    assert image.shape[0] > 300 and np.ptp(image[..., :3]) > 0.5  # not a blank canvas
+    assert f"]({sensors.FOLDER}/sensors-{sensors.FIGURE_SYSTEM}.png)" in section

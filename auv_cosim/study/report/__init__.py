@@ -30,7 +30,7 @@ from auv_cosim.study.report.render import (README_BEGIN, README_END, metric_rows
                                            update_readme, write_csv, write_report_md)
 from auv_cosim.study.report.robustness import robustness_section, run_robustness, write_robustness_csv
 from auv_cosim.study.report.run import Results, engine_context, execute, run_all, write_variant_archive
-from auv_cosim.study.report.sensors import run_sensors, sensors_section, write_sensors_csv
+from auv_cosim.study.report.sensors import run_sensors, sensors_section, write_sensors_csv, write_sensors_figure
 
 REPORT_FILES = ("report.md", "metrics.csv", "readme-section.md", "summary.png")  # checked before the simulations
 
@@ -75,6 +75,7 @@ def report(out, quick=False, jobs=None, fmus_dir="fmus", progress=True, readme=N
         write_nonlinear_csv(nonlinear, stage)
         write_robustness_csv(robustness, stage)
         write_sensors_csv(sensors, stage)
+        write_sensors_figure(sensors, stage)
         wall = time.perf_counter() - began
         write_report_md(results, verdicts, stage, wall, jobs, fins_section(fins) + nonlinear_section(nonlinear)
                         + robustness_section(robustness, mode.name) + sensors_section(sensors))

@@ -37,6 +37,7 @@ from auv_cosim.ssp.scenarios import SENSORS_CONTROLLER_STEP, SENSORS_SEED, SYSTE
 from auv_cosim.study.report.fins import ACCEPTANCE_AFTER, run_on_engine
 from auv_cosim.study.report.judge import ESTIMATES, Check, Claim, Setting, estimates, evaluate, fmt
 from auv_cosim.study.report.plan import label
+from auv_cosim.study.report.run import _decimate
 from auv_cosim.study.run_metrics import AUV_OUTPUTS, FIN_SIGNALS, PLANES, plane_metrics, true_state_metrics, \
     true_state_outputs
 
@@ -48,6 +49,8 @@ TIERS = ((("signdo", "ude", "sta", "lqi"), math.radians(1.0), 0.1),
 TV_RATIO = 1.5  # the applied fins' TV of a -sensors run at most this many times the noise-free twin's
 BEAM_OFFSET = math.radians(0.5)  # rad: |mean heading error| on the 6-DOF vehicle in the beam current
 FOLDER = "sensors"  # the section's files, beside report.md
+FIGURE_SYSTEM = "auv-fast2-sta-sensors"  # the figure's system (beside its twin), in both plans
+MEASURED = {"steering": "sensors.psi_m", "diving": "sensors.z_m"}  # what the controllers read of psi and z
 VEHICLE = "vehicle"  # the scope of a run's true-state metrics (the planes' scopes hold the estimation metrics)
 
 
@@ -169,22 +172,33 @@ def system_outputs(name):
 
 
 def recorded_outputs(run):
-    """The true-state outputs, and on a plane system the report's AUV outputs its FMUs have (LQI has no e_hat)."""
+    """The true-state outputs, on a plane system the report's AUV outputs its FMUs have (LQI has no e_hat), and
+    what the sensor measures of the heading and the depth (for the figure)."""
     system = SYSTEMS[run.system]
     present = system_outputs(run.system)
     extra = tuple(name for name in AUV_OUTPUTS if name in present) if system.family == "auv" else ()
-    return tuple(dict.fromkeys(true_state_outputs(present) + extra))
+    measured = tuple(name for name in MEASURED.values() if name in present)
+    return tuple(dict.fromkeys(true_state_outputs(present) + extra + measured))
 
 
-def reduce_sensors_run(run, outputs, table):
-    """A finished run's status and metric rows: scope VEHICLE (true_state_metrics after AFTER) and, on a plane
-    system, one row per plane (plane_metrics: the estimation metrics). Runs on a worker."""
+def figure_runs(plan):
+    """The runs the figure draws: FIGURE_SYSTEM (if the plan has it) under the first seed, and its twin."""
+    if FIGURE_SYSTEM not in plan_systems(plan):
+        return ()
+    return (SensorsRun(FIGURE_SYSTEM, "sensors", plan.seeds[0], plan.stop_time),
+            SensorsRun(twin_of(FIGURE_SYSTEM), "twin", 0, plan.stop_time))
+
+
+def reduce_sensors_run(run, outputs, table, traces=False):
+    """A finished run's status, metric rows (scope VEHICLE: true_state_metrics after AFTER; on a plane system one
+    row per plane, plane_metrics: the estimation metrics) and, if asked, its outputs decimated for the figure. Runs
+    on a worker."""
     if not all(np.all(np.isfinite(table[name])) for name in outputs):
-        return {"status": "failed: non-finite outputs", "rows": []}
+        return {"status": "failed: non-finite outputs", "rows": [], "traces": None}
     rows = [{"scope": VEHICLE} | true_state_metrics(table, AFTER)]
     if SYSTEMS[run.system].family == "auv":
         rows += [plane_metrics(table, plane, run.system, run.step, run.stop_time) for plane in PLANES]
-    return {"status": "ok", "rows": rows}
+    return {"status": "ok", "rows": rows, "traces": _decimate(table, outputs) if traces else None}
 
 
 class SensorsResults:
@@ -230,6 +244,7 @@ def run_sensors(mode, fmus_dir, jobs, engine=None):
     from auv_cosim.study.sweep import Job
 
     runs = sensors_runs(mode)
+    drawn = figure_runs(PLAN[mode.name])
     directory = Path(tempfile.mkdtemp(prefix="auvcosim_sensors_"))
     try:
         work = []
@@ -246,12 +261,13 @@ def run_sensors(mode, fmus_dir, jobs, engine=None):
                     if not archive.is_file():
                         write_archive(variant_system(run.system, run.variant), fmus_dir, directory)
             outputs = recorded_outputs(run)
-            reduce = functools.partial(reduce_sensors_run, run, outputs)
+            reduce = functools.partial(reduce_sensors_run, run, outputs, traces=run in drawn)
             work.append((archive, Job(run, parameters, run.stop_time, None, outputs, reduce)))
         outcomes = run_on_engine(work, jobs, engine=engine)
     finally:
         shutil.rmtree(directory, ignore_errors=True)
-    return SensorsResults(mode, [{"run": run, **(outcome.result or {"status": outcome.status, "rows": []})}
+    return SensorsResults(mode, [{"run": run, **(outcome.result or {"status": outcome.status, "rows": [],
+                                                                     "traces": None})}
                                  for run, outcome in zip(runs, outcomes)])
 
 
@@ -411,6 +427,48 @@ def write_sensors_csv(results, out):
     return write_csv(metric_rows(results), Path(out) / FOLDER / "sensors-metrics.csv", CSV_COLUMNS)
 
 
+def write_sensors_figure(results, out):
+    """out/sensors/sensors-<system>.png (FIGURE_SYSTEM beside its twin): per plane the true error (and the measured
+    one, what the controller reads) and the applied fin; None if the plan has no FIGURE_SYSTEM."""
+    from auv_cosim.study import metrics
+    from auv_cosim.study.report.figures import _pyplot, _save
+    from auv_cosim.study.run_metrics import depth_output
+
+    drawn = figure_runs(results.plan)
+    if not drawn:
+        return None
+    plt = _pyplot()
+    figure, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    for column, plane in enumerate(("steering", "diving")):
+        _, _, reference, _, _ = PLANES[plane]
+        _, _, applied = FIN_SIGNALS[plane]
+        for run, colour, text in zip(drawn, ("tab:green", "k"), ("on sensors", "noise-free twin")):
+            traces = results.outcomes[run].get("traces")
+            if traces is None:
+                continue
+            output = PLANES[plane].output if plane == "steering" else depth_output(tuple(traces))
+            if MEASURED[plane] in traces:
+                axes[0][column].plot(traces["time"], traces[MEASURED[plane]] - traces[reference], color="tab:orange",
+                                     linewidth=0.4, alpha=0.6, label="measured (what the controller reads)")
+            axes[0][column].plot(traces["time"], traces[output] - traces[reference], color=colour, linewidth=0.8,
+                                 label=f"true, {text}")
+            axes[1][column].plot(traces["time"], traces[applied], color=colour, linewidth=0.7, label=text)
+        for limit in (metrics.FIN_LIMIT, -metrics.FIN_LIMIT):
+            axes[1][column].axhline(limit, color="k", linestyle=":", linewidth=0.8)
+        units = {"steering": ("psi - psi_r [rad]", "rudder applied [rad]"),
+                 "diving": ("z - z_r [m]", "stern plane applied [rad]")}[plane]
+        for ax, text in zip(axes[:, column], units):
+            ax.set_ylabel(text, fontsize="small")
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="upper right", fontsize="x-small")
+        axes[1][column].set_xlabel("time [s]")
+    figure.suptitle(f"{FIGURE_SYSTEM} (seed {drawn[0].seed}) and its noise-free twin {drawn[1].system}; dotted: fin "
+                    "limit", fontsize="medium")
+    path = Path(out) / FOLDER / f"sensors-{FIGURE_SYSTEM}.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return _save(plt, figure, path)
+
+
 # --- the section of report.md -------------------------------------------------------------------------------------
 
 def _values(results, runs, number):
@@ -516,6 +574,8 @@ def sensors_section(results):
               f"Issue 22's targets as the report's rules, under every seed ({seeds}): a claim holds when every check "
               "passes under every seed. Every check names the noise-free twin's number beside it.", ""]
     lines += _claim_lines(verdicts)
+    if figure_runs(plan):
+        lines += [f"![sensors]({FOLDER}/sensors-{FIGURE_SYSTEM}.png)", ""]
     failed = [(run, o["status"]) for run, o in results.outcomes.items() if o["status"] != "ok"]
     if failed:
         lines += ["Runs that failed:", ""] + [f"- `{run.key}`: {status}" for run, status in failed] + [""]
