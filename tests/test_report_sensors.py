@@ -38,6 +38,26 @@ def test_the_twin_is_the_system_without_the_sensor():
         assert all(c.parameters == twin.component(c.name).parameters for c in own.components if c.name != "sensors")
 
 
+def _with_integral_gains(system, gains):
+    """The system with each controller's integral_gain bound to gains[plane] (None: unbound, the FMU's 0)."""
+    from dataclasses import replace
+
+    def bound(component):
+        kept = tuple((k, v) for k, v in component.parameters if k != "integral_gain")
+        gain = gains.get(component.name)
+        return replace(component, parameters=kept + ((("integral_gain", gain),) if gain is not None else ()))
+
+    return replace(system, components=tuple(bound(c) if c.controller else c for c in system.components))
+
+
+@pytest.mark.parametrize("gains, text", [({"steering": 0.3, "diving": 0.2}, "integral"), ({}, "the paper's"),
+                                         ({"steering": 0.3, "diving": 0.0}, "steering integral, diving the paper's")])
+def test_the_surface_column_reads_the_integral_gain_from_the_table(monkeypatch, gains, text):
+    monkeypatch.setitem(SYSTEMS._table(), PLANE_SYSTEM, _with_integral_gains(SYSTEMS[PLANE_SYSTEM], gains))
+    assert sensors.surface(PLANE_SYSTEM) == text
+    assert sensors.surface(BEAM_SYSTEM) == "-"  # LQI: no sliding surface
+
+
 def test_the_full_plan_runs_every_sensors_system_beside_its_twin():
     runs = sensors.sensors_runs(report.FULL)
     names = [name for name in SYSTEMS if name.endswith("-sensors")]
@@ -134,7 +154,7 @@ def test_a_failed_run_fails_its_checks_and_is_named(small_plan):
 def test_the_section_prints_the_twin_beside_every_number(small_plan):
     text = "\n".join(sensors.sensors_section(_results({(PLANE_SYSTEM, 2): {"heading_rms": math.radians(0.3)}})))
     row = next(line for line in text.splitlines() if line.startswith(f"| {PLANE_SYSTEM} |"))
-    assert "| 0.05 / **0.05, 0.3** |" in row and "| 1 / **1, 1** |" in row  # heading [deg], depth [cm]
+    assert f"| {PLANE_SYSTEM} | {sensors.surface(PLANE_SYSTEM)} | 0.05 / **0.05, 0.3** |" in row and "| 1 / **1, 1** |" in row  # heading [deg], depth [cm]
     assert "| 0.25 / **0.3, 0.3** |" in row and "| 0.05 / **0.05, 0.05** |" in row  # fin TV, estimation ratio
     assert "(twin 0.05 deg) = 0.3 (rule: < 0.1)" in text and "(0.25 -> 0.3 rad/s) = 1.2 (rule: <= 1.5)" in text
     assert "**The paper's claims on sensors:** sensors-accuracy-1deg: holds; sensors-accuracy-0.25deg: holds only " \

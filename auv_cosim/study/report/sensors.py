@@ -513,11 +513,30 @@ def _commands_cell(results, name):
     return "; ".join(parts)
 
 
+def surface(name):
+    """The sliding surface a system's controllers bind, read from the table: "integral" where integral_gain (unbound:
+    the FMU's default) is nonzero, "the paper's" where it is zero, "-" for a controller without one (LQI); one
+    word if both planes agree, else per plane."""
+    kinds = {}
+    for component in SYSTEMS[name].components:
+        if component.controller is None:
+            continue
+        defaults = registry.fmu(component.fmu).defaults()
+        if "integral_gain" not in defaults:
+            kinds[component.name] = "-"
+            continue
+        gain = dict(component.parameters).get("integral_gain", defaults["integral_gain"])
+        kinds[component.name] = "integral" if gain else "the paper's"
+    if len(set(kinds.values())) == 1:
+        return next(iter(kinds.values()))
+    return ", ".join(f"{plane} {kind}" for plane, kind in kinds.items())
+
+
 def _table_rows(results):
     rows = []
     for name in plan_systems(results.plan):
         offset = _cell(results, name, "heading_mean", math.degrees(1.0)) if SYSTEMS[name].family == "npsauv" else "-"
-        rows.append((name, _cell(results, name, "heading_rms", math.degrees(1.0)),
+        rows.append((name, surface(name), _cell(results, name, "heading_rms", math.degrees(1.0)),
                      _cell(results, name, "depth_rms", 100.0),
                      _cell(results, name, "rudder_tv"), _cell(results, name, "stern_tv"), _commands_cell(results, name),
                      offset, _estimation_cell(results, name, "steering"), _estimation_cell(results, name, "diving")))
@@ -564,8 +583,10 @@ def sensors_section(results):
     if mode.name == "quick":
         lines += [f"**Quick mode**: only {', '.join(plan_systems(plan))}, {plan.stop_time:g} s, seed {seeds}.", ""]
     lines += [f"Each cell: {order}; the seeds' values separated by commas. The estimation ratio only for the "
-              "plane systems of STA and UDE (the runs the rule judges).", "",
-              table_md(("system", "heading RMS [deg]", "depth RMS [cm]", "applied rudder TV [rad/s]",
+              "plane systems of STA and UDE (the runs the rule judges). Issue 22 sets the 0.25 deg / 2 cm and 0.1 deg "
+              "targets for the SMCs with the integral sliding surface: the column 'sliding surface' says what each "
+              "system's controllers bind (their integral_gain).", "",
+              table_md(("system", "sliding surface", "heading RMS [deg]", "depth RMS [cm]", "applied rudder TV [rad/s]",
                         "applied stern-plane TV [rad/s]", "commands' TV [rad/s] twin -> sensors (rudder; stern)",
                         "mean heading error [deg]", "steering RMS(e - e_hat) / RMS(e)",
                         "diving RMS(e - e_hat) / RMS(e)"),
