@@ -328,7 +328,10 @@ def _sweep_parser(commands):
 DESIGN_OPTIONS = ("plane", "u0", "fin_limit", "fin_rate", "fin_lag", "disturbance", "disturbance_rate", "current",
                   "current_scale", "uncertainty", "reference_rate", "reference_acceleration", "reference_jerk",
                   "poles", "phase_margin", "margin", "integral", "sample_period",
-                  "latency")  # the arguments of auv_cosim.design.rule.specify
+                  "latency", "noise")  # the arguments of auv_cosim.design.rule.specify
+# --<channel>-noise-std of each plane: the AuvSensors' <channel>_noise_std (plant_fmu/auv_sensors), on x1, x2, x3
+NOISE_CHANNELS = {"steering": (("v", "m/s"), ("r", "rad/s"), ("psi", "rad")),
+                  "diving": (("q", "rad/s"), ("theta", "rad"), ("z", "m"))}
 
 
 # The defaults (no current, no uncertainty) give the observers nothing to estimate: said after the design.
@@ -349,6 +352,9 @@ def _design(args):
 
     options = {key: value for key, value in vars(args).items()
                if key in DESIGN_OPTIONS and value is not None}
+    noise = _noise_option(args)
+    if noise is not None:
+        options["noise"] = noise
     try:
         design = simulated_design(**options)
     except DesignError as error:  # named as the command line names it: fin_limit = ... -> --fin-limit = ...
@@ -363,10 +369,26 @@ def _design(args):
         print(f"wrote {write_parameter_set(design, args.out)} ({verdict})")
 
 
+def _noise_option(args):
+    """(std on x1, x2, x3) from the --<channel>-noise-std of the plane (None if none given); DesignError for a
+    channel of the other plane."""
+    from auv_cosim.design.errors import DesignError
+
+    given = {name: getattr(args, f"{name}_noise_std") for channels in NOISE_CHANNELS.values()
+             for name, _ in channels if getattr(args, f"{name}_noise_std") is not None}
+    own = [name for name, _ in NOISE_CHANNELS[args.plane]]
+    other = [name for name in given if name not in own]
+    if other:
+        raise DesignError(f"--{other[0]}-noise-std = {given[other[0]]!r}: {other[0]} is not measured on the "
+                          f"{args.plane} plane (its channels: {', '.join(own)})")
+    return tuple(given.get(name, 0.0) for name in own) if given else None
+
+
 def _as_option(message):
     """A design message that starts with one of DESIGN_OPTIONS, "name = value ...", with the option's name instead."""
     name, separator, rest = message.partition(" = ")
-    return f"--{name.replace('_', '-')} = {rest}" if separator and name in DESIGN_OPTIONS else message
+    named = name in DESIGN_OPTIONS or name.endswith("_noise_std")
+    return f"--{name.replace('_', '-')} = {rest}" if separator and named else message
 
 
 def _pole(text):
@@ -397,6 +419,12 @@ def _design_parser(commands):
                ("--latency", "the sensors' latency L [s], 0 to 10: a delay the phase margin takes in (default 0)"))
     for flag, text in numbers:
         design.add_argument(flag, type=_number, help=text)
+    for plane, channels in NOISE_CHANNELS.items():
+        for name, unit in channels:
+            design.add_argument(f"--{name}-noise-std", type=_number, metavar="STD",
+                                help=f"{plane}: the std [{unit}] of the white noise on the measured {name}, drawn once "
+                                     f"per sample (AuvSensors' {name}_noise_std): the bandwidths are capped so that 2 "
+                                     "std of the fin rate it causes stay within the fin rate limit (default 0)")
     source = design.add_mutually_exclusive_group()
     source.add_argument("--disturbance", type=_number, help="bound on the current |d| [rad of fin]")
     source.add_argument("--current", help="a current profile of the OceanCurrent FMU (a paper profile of "

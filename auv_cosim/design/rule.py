@@ -44,6 +44,26 @@ stops (the AuvPlant's fin actuator).
 7. The budget is linear, blind to the rate limit and the lag in the large and to limit cycles: the verdict of
    `auv-cosim design` also simulates every controller once on the worst plant (auv_cosim.design.simulation,
    which adds its problems to design()'s).
+8. Measurement noise (--v-noise-std ... --z-noise-std, the AuvSensors' noise_std of the plane's channels): the
+   bandwidth searches of point 3 (w_s, hence the UDE filter 1/tau = 4 w_s and K; LQI's 1/e_max) take a second
+   condition beside the phase margin, for every linear loop alike: the noise must not drive the fin onto its
+   rate limit. White noise of std sigma_j on the measured x_j, one draw per sample held Ts (as AuvSensors
+   draws it), reaches the fin command through the law's direct gain D (delta_c = -(H xi + D x): the integral
+   states see it only integrated) as c_k = D n_k, of std sigma_D = sqrt(sum_j (D_j sigma_j)^2). Through the fin
+   lag T, over a hold the fin moves from delta_k towards c_k, delta_{k+1} = a delta_k + (1 - a) c_k with
+   a = exp(-Ts / T); in the stationary state Var(delta_k) = sigma_D^2 (1 - a) / (1 + a), independent of c_k, so
+   the fin's rate just after a sample, (c_k - delta_k) / T, is Gaussian with std
+       sigma_rate = sqrt(2 / (1 + a)) sigma_D / T                          (NOISE_RATE_STD, noise_fin_rate_std)
+   (Ts -> 0: sigma_D / T). The rule keeps NOISE_SIGMAS = 2 of it within the rate limit,
+       2 sigma_rate <= fin_rate,  i.e.  sigma_D <= fin_rate T sqrt(1 + a) / (2 sqrt 2),
+   so that the noise alone puts the fin on its rate limit in at most 4.6 % of the samples (the Gaussian's mass
+   beyond 2 sigma): the rate limit, once the noise drives it, is a nonlinear phase lag the margin of point 3
+   does not see [note: the rate limit, not the deflection, caps the usable bandwidth]. The fin's mean rate from
+   the noise is then (2 / sqrt(pi)) sigma_D (1 - a) / (Ts sqrt(1 + a)) (noise_fin_mean_rate: each hold moves it
+   |c_k - delta_k| (1 - a)). The STA's K3, K4 and signDO's K1 are robustness bounds (point 5), not bandwidths:
+   the rule does not lower them (K4 > L must hold); their nonlinear terms' noise is measured, not budgeted
+   (docs/sensors.md). With every sigma_j = 0 the condition holds everywhere and the design is the noise-free
+   one, bit for bit.
 """
 import math
 from dataclasses import dataclass
@@ -73,6 +93,8 @@ BANDWIDTHS = np.geomspace(1e-3, 1e2, 51)  # rad/s, searched for w_s (then refine
 TIGHTNESS = np.geomspace(1e-4, 1e6, 41)  # 1 / e_max of the LQI weights, searched (then refined)
 SEARCH_REFINEMENT = 24  # bisection steps in log scale: 1e-7 relative on these grids
 SIGNALS = {"steering": "heading", "diving": "depth"}  # the Reference FMU signal each plane tracks
+PLANE_CHANNELS = {"steering": ("v", "r", "psi"), "diving": ("q", "theta", "z")}  # AuvSensors' channels of x1..x3
+NOISE_SIGMAS = 2.0  # the fin's rate after a noise sample within the rate limit at this many std (point 8)
 
 
 @dataclass(frozen=True)
@@ -99,6 +121,7 @@ class Specification:
     integral: bool = False  # an integral sliding surface (point 1)
     sample_period: float = 0.0  # s: the controllers' sample period Ts (0: continuous, as the 1 ms systems)
     latency: float = 0.0  # s: the sensors' latency L
+    noise: tuple = (0.0, 0.0, 0.0)  # std of the white noise on the measured x1..x3 [their units], per sample (point 8)
 
     @property
     def delay(self):
@@ -110,7 +133,9 @@ class Specification:
         """What the phase margin is measured with, for the messages: the fin lag, and the delay if any."""
         delay = (f" and the delay {self.delay:g} s (sample period {self.sample_period:g} s / 2 + latency "
                  f"{self.latency:g} s)" if self.delay else "")
-        return f"{self.phase_margin:g} deg of phase margin with the fin lag {self.fin_lag:g} s{delay}"
+        noise = (f" and the measurement noise within {NOISE_SIGMAS:g} std of the fin rate limit" if any(self.noise)
+                 else "")
+        return f"{self.phase_margin:g} deg of phase margin with the fin lag {self.fin_lag:g} s{delay}{noise}"
 
 
 def _require(name, value, low, high, unit, low_open=False):
@@ -205,6 +230,7 @@ MAX_FIN_RATE = 100.0  # rad/s
 MAX_FIN_LAG = 100.0  # s
 MAX_MARGIN = 100.0  # 1
 MAX_DELAY = 10.0  # s: of a sample period or a latency (an autopilot samples at 1 Hz or faster)
+MAX_NOISE = 10.0  # std of a measurement's noise, in its unit (rad, m, m/s, rad/s): beyond it nothing is measured
 # a current of more than 100 rad of equivalent fin (the paper's largest, eq. (51), peaks at 7 rad) or changing faster
 # than 1000 rad/s (eq. (51): 9 rad/s) is no current a fin can be designed for; a reference faster than the
 # vehicle's speed range (10 m/s of depth, 10 rad/s of heading) or with an acceleration or jerk beyond 1000 per s^2
@@ -218,7 +244,7 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
             fin_limit=nps_auv2.FIN_LIMIT, fin_rate=FIN_RATE_LIMIT, fin_lag=FIN_TIME_CONSTANT, disturbance=None,
             disturbance_rate=None, current=None, current_scale=1.0, uncertainty=0.0, reference_rate=None,
             reference_acceleration=None, reference_jerk=None, poles=None, phase_margin=PHASE_MARGIN,
-            margin=MARGIN, integral=False, sample_period=0.0, latency=0.0):
+            margin=MARGIN, integral=False, sample_period=0.0, latency=0.0, noise=(0.0, 0.0, 0.0)):
     """The Specification of a design; DesignError for anything malformed.
 
     plane: "steering" or "diving" (the NPS AUV II planes at u0 [m/s], z positive up), or any other name
@@ -231,7 +257,9 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
     sliding poles [rad/s] (default: the bandwidth rule). phase_margin [deg], margin [1]. integral: an integral
     sliding surface (point 1 of the module docstring). sample_period [s] of the controllers and latency [s] of the
     sensors, 0 to MAX_DELAY each: the phase margin takes in the delay sample_period / 2 + latency
-    (auv_cosim.design.loops).
+    (auv_cosim.design.loops). noise: the std of the white noise on the measured x1, x2, x3 (steering v [m/s],
+    r [rad/s], psi [rad]; diving q [rad/s], theta [rad], z [m]), 0 to MAX_NOISE each, drawn once per sample
+    (point 8 of the module docstring); noise needs a fin lag.
     """
     u0 = _require("u0", u0, 0.0, MAX_SPEED, "m/s", low_open=True)
     uncertainty = _require("uncertainty", uncertainty, 0.0, 0.99, "")
@@ -242,13 +270,31 @@ def specify(plane="steering", u0=nps_auv2.DESIGN_SPEED, a=None, b=None, plants=N
         poles = tuple(complex(p) for p in check_poles(poles, b.size))
     elif lag == 0.0:
         raise DesignError("fin_lag = 0: the phase-margin rule sets no bandwidth without a lag; give the poles")
+    noise = _noise(plane, noise)
+    if any(noise) and lag == 0.0:
+        raise DesignError("fin_lag = 0: the noise rule (the fin's rate after a noise sample) needs a fin lag")
     return Specification(
         plane, a, b, plant_set, _require("fin_limit", fin_limit, 0.0, MAX_FIN_LIMIT, "rad", low_open=True),
         _require("fin_rate", fin_rate, 0.0, MAX_FIN_RATE, "rad/s", low_open=True), lag, d, d_rate, source, shape,
         uncertainty, _reference(plane, reference_rate, reference_acceleration, reference_jerk), poles,
         _require("phase_margin", phase_margin, 0.0, 90.0, "deg", low_open=True),
         _require("margin", margin, 1.0, MAX_MARGIN, ""), u0, bool(integral),
-        _require("sample_period", sample_period, 0.0, MAX_DELAY, "s"), _require("latency", latency, 0.0, MAX_DELAY, "s"))
+        _require("sample_period", sample_period, 0.0, MAX_DELAY, "s"), _require("latency", latency, 0.0, MAX_DELAY, "s"),
+        noise)
+
+
+def _noise(plane, noise):
+    """The noise stds (x1, x2, x3) as floats; DesignError naming a bad one (by its AuvSensors name on a named
+    plane)."""
+    try:
+        values = tuple(noise)
+    except TypeError:
+        raise DesignError(f"noise = {noise!r} is not three numbers (the std on x1, x2, x3)") from None
+    if len(values) != 3:
+        raise DesignError(f"noise = {noise!r} has {len(values)} values, not three (the std on x1, x2, x3)")
+    names = [f"{c}_noise_std" for c in PLANE_CHANNELS[plane]] if plane in PLANE_CHANNELS else ["noise[x1]", "noise[x2]",
+                                                                                                "noise[x3]"]
+    return tuple(_require(name, v, 0.0, MAX_NOISE, "") for name, v in zip(names, values))
 
 
 # --- the sliding-mode loops and the bandwidth --------------------------------------------------------------
@@ -306,6 +352,47 @@ def _keeps_margin(spec, margins):
     return all(m.phase_margin >= spec.phase_margin for m in margins.values())
 
 
+# --- the measurement noise (point 8) ---------------------------------------------------------------------------
+
+def noise_command_std(law, noise):
+    """sigma_D [rad]: the std of the fin command the noise gives through the law's direct gain D (point 8)."""
+    return math.sqrt(sum((float(d) * s) ** 2 for d, s in zip(law.d, noise)))
+
+
+def hold_decay(sample_period, lag):
+    """a = exp(-Ts / T): what is left of the fin's distance to its command after one hold (point 8)."""
+    return math.exp(-sample_period / lag)
+
+
+def noise_fin_rate_std(spec, law):
+    """sigma_rate [rad/s] of point 8: the std of the fin's rate just after a noise sample,
+    sqrt(2 / (1 + a)) sigma_D / T."""
+    a = hold_decay(spec.sample_period, spec.fin_lag)
+    return math.sqrt(2.0 / (1.0 + a)) * noise_command_std(law, spec.noise) / spec.fin_lag
+
+
+def noise_fin_mean_rate(spec, law):
+    """The fin's mean rate [rad/s] the noise alone gives (point 8): (2 / sqrt(pi)) sigma_D (1 - a) / (Ts sqrt(1 + a)),
+    and sqrt(2 / pi) sigma_D / T in the limit Ts -> 0."""
+    sigma_d = noise_command_std(law, spec.noise)
+    if spec.sample_period == 0.0:
+        return math.sqrt(2.0 / math.pi) * sigma_d / spec.fin_lag
+    a = hold_decay(spec.sample_period, spec.fin_lag)
+    return 2.0 / math.sqrt(math.pi) * sigma_d * (1.0 - a) / (spec.sample_period * math.sqrt(1.0 + a))
+
+
+def keeps_noise(spec, law):
+    """Point 8: NOISE_SIGMAS sigma_rate within the fin rate limit (true without noise)."""
+    return not any(spec.noise) or NOISE_SIGMAS * noise_fin_rate_std(spec, law) <= spec.fin_rate
+
+
+def _smc_keeps(spec, gains):
+    """The conditions of points 3 and 8 on every sliding-mode loop of the gains."""
+    if not _keeps_margin(spec, smc_margins(spec, gains)):
+        return False
+    return all(keeps_noise(spec, law) for law in smc_laws(spec.a, gains).values())
+
+
 def _fastest(keeps, low, high):
     """The largest x in [low, high] with keeps(x), keeps(low) true and keeps(high) false, by bisection in log."""
     for _ in range(SEARCH_REFINEMENT):
@@ -329,9 +416,8 @@ def _largest_keeping(keeps, grid, what, condition):
 
 def sliding_bandwidth(spec):
     """w_s of point 3: the largest double pole -w_s (triple with the integral surface) whose sliding-mode loops
-    keep the phase margin."""
-    return _largest_keeping(lambda w: _keeps_margin(spec, smc_margins(spec, smc_gains(spec.a, spec.b, (-w, -w),
-                                                                                         spec.integral))),
+    keep the phase margin and, with noise, the noise within the fin rate limit (point 8)."""
+    return _largest_keeping(lambda w: _smc_keeps(spec, smc_gains(spec.a, spec.b, (-w, -w), spec.integral)),
                             BANDWIDTHS, "sliding bandwidth w_s [rad/s]", spec.margin_text())
 
 
@@ -353,15 +439,24 @@ def lqi_design(spec):
     def keeps(e_max):
         g = gains(e_max)
         law = LinearLaw.integral(np.eye(spec.b.size)[-1], g.ki, g.kx)
-        return margin(spec.a, spec.b, law, spec.fin_lag, spec.delay).phase_margin >= spec.phase_margin
+        return (margin(spec.a, spec.b, law, spec.fin_lag, spec.delay).phase_margin >= spec.phase_margin
+                and keeps_noise(spec, law))
 
     return gains(1.0 / _largest_keeping(lambda x: keeps(1.0 / x), TIGHTNESS, "LQI tightness 1/e_max",
                                         spec.margin_text()))
 
 
+def lqi_law(spec, lqi):
+    return LinearLaw.integral(np.eye(spec.b.size)[-1], lqi.ki, lqi.kx)
+
+
 def lqi_margin(spec, lqi):
-    law = LinearLaw.integral(np.eye(spec.b.size)[-1], lqi.ki, lqi.kx)
-    return margin(spec.a, spec.b, law, spec.fin_lag, spec.delay)
+    return margin(spec.a, spec.b, lqi_law(spec, lqi), spec.fin_lag, spec.delay)
+
+
+def design_laws(spec, smc, lqi):
+    """{loop: LinearLaw} of every controller of a design: the sliding-mode loops and LQI's."""
+    return smc_laws(spec.a, smc) | {"LQI": lqi_law(spec, lqi)}
 
 
 # --- what the reference needs and the lumped disturbance ---------------------------------------------------------
@@ -479,9 +574,19 @@ def _margin_problems(spec, margins):
             f"that keeps it is {-sliding_bandwidth(spec):.4g} rad/s"]
 
 
-def _problems(spec, margins, b):
-    """What does not fit, one line each (point 6, and the margin of given poles)."""
-    found = _margin_problems(spec, margins)
+def _noise_problems(spec, laws):
+    """The loops (of given poles) whose noise passes point 8's bound, one line."""
+    short = [f"the noise drives the {name} loop's fin rate with {noise_fin_rate_std(spec, law):.3g} rad/s std"
+             for name, law in laws.items() if not keeps_noise(spec, law)]
+    if not short:
+        return []
+    return [f"{', '.join(short)}, beyond {spec.fin_rate:g} / {NOISE_SIGMAS:g} rad/s (point 8): the fastest "
+            f"{'triple' if spec.integral else 'double'} sliding pole that keeps it is {-sliding_bandwidth(spec):.4g} rad/s"]
+
+
+def _problems(spec, margins, b, laws):
+    """What does not fit, one line each (point 6, and the margin and noise of given poles)."""
+    found = _margin_problems(spec, margins) + _noise_problems(spec, laws)
     if b.fin > spec.fin_limit:
         fits = (f"the largest current that fits is {b.largest_disturbance:.3g} rad" if b.largest_disturbance > 0.0
                 else "no current fits")
@@ -516,7 +621,7 @@ def design(spec):
     b = budget(spec, needs, plants)
     sta_l = spec.margin * b.lumped_rate
     return PlaneDesign(spec, smc, spec.margin * b.lumped, sta_l, LEVANT_K3 * math.sqrt(sta_l), LEVANT_K4 * sta_l,
-                       lqi, margins, b, _problems(spec, margins, b))
+                       lqi, margins, b, _problems(spec, margins, b, design_laws(spec, smc, lqi)))
 
 
 def plane_design(**specification):

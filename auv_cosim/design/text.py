@@ -1,7 +1,8 @@
 """A plane design as the text `auv-cosim design` prints: specification, gains, margins, budget, verdict."""
 import math
 
-from auv_cosim.design.rule import LEVANT_K3, LEVANT_K4, REACHING_RATIO, SIGNALS, UDE_RATIO
+from auv_cosim.design.rule import (LEVANT_K3, LEVANT_K4, NOISE_SIGMAS, PLANE_CHANNELS, REACHING_RATIO, SIGNALS,
+                                   UDE_RATIO, design_laws, noise_command_std, noise_fin_mean_rate, noise_fin_rate_std)
 from auv_cosim.design.simulation import SETTLED_AFTER, SIMULATION_TIME, TITLES, TRACKED
 
 UNITS = {"steering": "rad", "diving": "m"}  # of the tracked state x3 (heading, depth)
@@ -25,6 +26,7 @@ def specification_lines(spec):
         f"fins: limit {spec.fin_limit:g} rad, rate {spec.fin_rate:g} rad/s, lag {spec.fin_lag:g} s"
         + (f"; controllers sampled every {spec.sample_period:g} s, sensor latency {spec.latency:g} s: a delay of "
            f"{spec.delay:g} s in the phase margin" if spec.delay else ""),
+    ] + _noise_spec_lines(spec) + [
         f"current: |d| <= {spec.disturbance:.4g} rad, |d'| <= {spec.disturbance_rate:.4g} rad/s "
         f"({spec.disturbance_source}); uncertainty +-{spec.uncertainty:.0%} ({len(spec.plants)} plants)",
         f"{signal} reference: |rate| <= {r.rate:g} {unit}/s, |acceleration| <= {r.acceleration:g} {unit}/s2, "
@@ -32,9 +34,32 @@ def specification_lines(spec):
     ]
 
 
+def _noise_spec_lines(spec):
+    if not any(spec.noise):
+        return []
+    names = PLANE_CHANNELS.get(spec.plane, ("x1", "x2", "x3"))
+    noise = ", ".join(f"{name} {std:g}" for name, std in zip(names, spec.noise) if std)
+    return [f"measurement noise (std per sample, white): {noise}; 2 std of the fin rate it causes within "
+            f"{spec.fin_rate:g} rad/s (auv_cosim.design.rule, point 8)"]
+
+
+def noise_lines(design):
+    """Per loop: the fin command's std sigma_D, the fin rate's std and mean rate the noise alone gives (point 8)."""
+    spec = design.spec
+    if not any(spec.noise):
+        return []
+    return [f"noise through {name}: command std {noise_command_std(law, spec.noise):.3g} rad, fin rate std "
+            f"{noise_fin_rate_std(spec, law):.3g} rad/s ({NOISE_SIGMAS:g} std <= {spec.fin_rate:g}: "
+            f"{'yes' if NOISE_SIGMAS * noise_fin_rate_std(spec, law) <= spec.fin_rate else 'no'}), mean fin rate "
+            f"{noise_fin_mean_rate(spec, law):.3g} rad/s"
+            for name, law in design_laws(spec, design.smc, design.lqi).items()]
+
+
 def gain_lines(design):
     smc, spec = design.smc, design.spec
     rule = "given" if spec.poles is not None else f"fastest keeping {spec.phase_margin:g} deg at the fin input"
+    if spec.poles is None and any(spec.noise):
+        rule += " and the noise within the fin rate limit"
     lines = [
         f"sliding poles: {_poles_text(smc.poles)} rad/s ({rule}); w_s = {smc.bandwidth:.4g} rad/s",
         f"surface S = {_vector(smc.surface)} (S b = 1); K = {REACHING_RATIO:g} w_s = {smc.k:.4g} 1/s",
@@ -103,5 +128,6 @@ def design_lines(design):
     """Every line of the printout; the last one is the verdict."""
     verdict = (["verdict: fits the fins"] if design.feasible
                else [f"verdict: does not fit: {problem}" for problem in design.problems])
-    return (specification_lines(design.spec) + gain_lines(design) + margin_lines(design) + budget_lines(design)
+    return (specification_lines(design.spec) + gain_lines(design) + margin_lines(design) + noise_lines(design)
+            + budget_lines(design)
             + simulation_lines(design) + verdict)
