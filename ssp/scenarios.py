@@ -21,7 +21,9 @@ by auv_cosim.ssp.writer (and a test checks the committed ones against it).
   on the nonlinear 6-DOF NpsAuv with real fins, in physical currents (m/s) that move the water; 100 s at h = 1e-3.
 - beside the paper, ``auv-<slow|fast1|fast2>-<signdo|ude|sta|lqi>-sensors`` and ``npsauv-beam-<...>-sensors``: each
   -fins (npsauv-beam) system with one AuvSensors between the plant and the controllers (noisy states sampled at
-  20 Hz), the controllers stepped at 20 Hz (their own communication step).
+  20 Hz), the controllers stepped at 20 Hz (their own communication step) with designs for what they measure
+  (ssp/designs/sensors-*: the 20 Hz, the sensors' latency and noise, the integral surface; written by the same
+  ``python -m auv_cosim.ssp.fin_designs``).
 
 Component order is the Gauss-Seidel order a master uses by default: plant,
 current, reference, then the controllers (the ideal sampled loop u_k = f(x_k, r_k)).
@@ -535,8 +537,12 @@ def check_fin_stop(system):
 
 
 def _fins_groups(current, plane):
+    """{group: {variable: value}} of a committed -fins design's .ssv (format: auv_cosim.design.parameter_set)."""
+    return _design_groups(fins_design_path(current, plane, ".ssv"), plane)
+
+
+def _design_groups(path, plane):
     """{group: {variable: value}} of a committed design's .ssv (format: auv_cosim.design.parameter_set)."""
-    path = fins_design_path(current, plane, ".ssv")
     root = etree.parse(str(path), etree.XMLParser(**SAFE_XML)).getroot()
     if root.get("name") != plane:
         raise ValueError(f"{path}: designs the {root.get('name')!r} plane, not {plane!r}")
@@ -547,11 +553,12 @@ def _fins_groups(current, plane):
     return groups
 
 
-def _fins_verdicts(current):
-    """'<plane> fits' or '<plane> does not fit the worst case' per plane, from the designs' printouts."""
+def _fins_verdicts(current, path=fins_design_path):
+    """'<plane> fits' or '<plane> does not fit the worst case' per plane, from the designs' printouts (named by
+    path(current, plane, suffix))."""
     texts = []
     for plane in ("steering", "diving"):
-        lines = fins_design_path(current, plane, ".txt").read_text().splitlines()
+        lines = path(current, plane, ".txt").read_text().splitlines()
         texts.append(f"{plane} {'fits' if lines[-1] == FINS_FITS else 'does not fit the worst case'}")
     return ", ".join(texts)
 
@@ -752,6 +759,36 @@ def _npsauv_table():
 SENSORS_CONTROLLER_STEP = 0.05  # s: the controllers' own communication step, 20 Hz (50 base steps of 1 ms)
 SENSORS_SEED = 1  # the AuvSensors seed every -sensors system binds (channel i draws with seed + i)
 SENSORS_NPSAUV_CURRENTS = ("beam",)  # the npsauv currents with a -sensors system: the beam current of issue 22
+SENSORS_INTEGRAL = True  # the -sensors designs give the three SMCs the integral sliding surface (issue 22)
+SENSORS_DESIGNED = ("auv-cosim design at the controllers' 20 Hz with the sensors' latency and noise, the SMCs with "
+                    "the integral sliding surface")
+
+
+def sensors_specification(current, plane):
+    """The arguments of auv_cosim.design.rule.plane_design for a -sensors design: the -fins specification of the
+    design current (fins_specification) and what the controllers measure: their sample period
+    SENSORS_CONTROLLER_STEP, the AuvSensors defaults' latency (the largest of the plane's three channels, in base
+    steps of the AUV systems' step) and noise (each channel's noise_std, on x1, x2, x3), and the integral sliding
+    surface (SENSORS_INTEGRAL)."""
+    from auv_cosim import registry
+    from auv_cosim.vehicle.experiments import AUV_EXPERIMENT
+
+    sensor = registry.fmu("AuvSensors").defaults()
+    channels = {"steering": STEERING_STATES, "diving": DIVING_STATES}[plane]
+    return fins_specification(current, plane) | {
+        "sample_period": SENSORS_CONTROLLER_STEP, "integral": SENSORS_INTEGRAL,
+        "latency": max(sensor[f"{name}_latency"] for name in channels) * AUV_EXPERIMENT.step,
+        "noise": tuple(sensor[f"{name}_noise_std"] for name in channels)}
+
+
+def sensors_design_path(current, plane, suffix):
+    """FINS_DESIGNS/sensors-<current>-<plane><suffix>: a -sensors design (".ssv" the set, ".txt" its printout)."""
+    return FINS_DESIGNS / f"sensors-{current}-{plane}{suffix}"
+
+
+def _sensors_designs_written():
+    return all(sensors_design_path(c, p, s).is_file() for c in AUV_CURRENTS for p in ("steering", "diving")
+               for s in (".ssv", ".txt"))
 
 
 def _with_sensors(system, name):
@@ -783,12 +820,19 @@ def _with_sensors(system, name):
 
 def _sensors_table(builders):
     """Every -sensors system: one per -fins system and per npsauv system of SENSORS_NPSAUV_CURRENTS whose
-    controller is a designed one (no mixed), built from its twin's builder (a twin that fails fails it too)."""
+    controller is a designed one (no mixed), built from its twin's builder (a twin that fails fails it too) with the
+    -sensors designs of the twin's design current; none (with a warning naming the command) while those designs are
+    not written yet."""
+    if not _sensors_designs_written():
+        warnings.warn(f"the -sensors systems are left out: their designs are missing from {FINS_DESIGNS}; write them "
+                      "with python -m auv_cosim.ssp.fin_designs")
+        return []
     twins = {name: build for name, build in builders}
-    names = [name for name in twins if name.endswith("-fins")]
-    names += [f"npsauv-{current}-{key}" for current in SENSORS_NPSAUV_CURRENTS for key in designed_controllers()
-              if f"npsauv-{current}-{key}" in twins]
-    return [(_sensors_name(name), functools.partial(_sensors, twins[name], _sensors_name(name))) for name in names]
+    names = {name: name.split("-")[1] for name in twins if name.endswith("-fins")}
+    names |= {f"npsauv-{current}-{key}": NPSAUV_CURRENTS[current].design for current in SENSORS_NPSAUV_CURRENTS
+              for key in designed_controllers() if f"npsauv-{current}-{key}" in twins}
+    return [(_sensors_name(name), functools.partial(_sensors, twins[name], _sensors_name(name), design))
+            for name, design in names.items()]
 
 
 def _sensors_name(twin):
@@ -796,8 +840,35 @@ def _sensors_name(twin):
     return f"{twin.removesuffix('-fins')}-sensors"
 
 
-def _sensors(build_twin, name):
-    return _with_sensors(build_twin(), name)
+def _sensors(build_twin, name, design_current):
+    return _with_sensors_designs(_with_sensors(build_twin(), name), design_current)
+
+
+def _with_sensors_designs(system, current):
+    """The system with the -sensors designs of the design current bound as the -fins designs are: each controller
+    its plane's design group (with FINS_CONTROLLER_OPTIONS), an AuvPlant the designed surfaces (its e_y, e_z), the
+    plant the designs' fin and the Reference the diving design's reference group."""
+    groups = {plane: _design_groups(sensors_design_path(current, plane, ".ssv"), plane)
+              for plane in ("steering", "diving")}
+    overrides = {"plant": dict(fin_stop(groups, current)), "reference": groups["diving"]["reference"]}
+    if "S_y1" in dict(system.component("plant").parameters):
+        overrides["plant"] |= {f"S_{tag}{i}": groups[plane]["signdo"][f"S{i}"]
+                               for tag, plane in (("y", "steering"), ("z", "diving")) for i in (1, 2, 3)}
+    for component in system.components:
+        if component.controller is not None:
+            overrides[component.name] = (design_group(groups[component.plane], current, component.plane,
+                                                      component.controller)
+                                         | dict(FINS_CONTROLLER_OPTIONS.get(component.controller, ())))
+    designed = with_parameters(system, overrides, system.name)
+    summary = (system.summary.replace(f"{_fins_verdicts(current)} (ssp/designs/fins-{current}-*.txt)",
+                                      f"{_fins_verdicts(current, sensors_design_path)} "
+                                      f"(ssp/designs/sensors-{current}-*.txt)")
+               .replace(f"of the -fins designs ssp/designs/fins-{current}-", f"of the -sensors designs "
+                                                                             f"ssp/designs/sensors-{current}-")
+               + f"; designed for it ({SENSORS_DESIGNED})")
+    title = system.title.replace("designed within the fins", "designed within the fins for the sensors").replace(
+        "of the -fins designs", "of the -sensors designs")
+    return check_fin_stop(replace(designed, summary=summary, title=title))
 
 
 class TableError(ValueError):

@@ -73,7 +73,7 @@ def _perturbed(design, factor):
 
 def test_committed_designs_are_what_the_rule_writes(tmp_path, designs):
     generated = {path.name: path.read_bytes() for path in write_designs(tmp_path, designs)}
-    committed = {path.name: path.read_bytes() for path in FINS_DESIGNS.iterdir()}
+    committed = {path.name: path.read_bytes() for path in FINS_DESIGNS.glob("fins-*")}  # sensors-*: test_sensors_designs
     assert set(committed) == set(generated) == {fins_design_path(c, p, s).name for c in AUV_CURRENTS
                                                 for p in PLANES for s in (".ssv", ".txt")}
     stale = [name for name in generated if committed[name] != generated[name]]

@@ -4,7 +4,7 @@ controllers, the controllers at 20 Hz.
 Structure against the twin in the table; the held command in a native run; and the wiring proved by the twin
 itself: with the sensor's noise at 0, its channels sampled every base step and the controllers stepped every base
 step, the sensor passes its input through exactly (plant_fmu/auv_sensors/README.md) and the -sensors system must
-give its twin's plant states bit for bit. Native FMUs, runs of 3-4 s.
+give its twin's plant states bit for bit, the twin given the -sensors designs (ssp/designs/sensors-*) as edits. Native FMUs, runs of 3-4 s.
 """
 import numpy as np
 import pytest
@@ -56,11 +56,14 @@ def test_the_controllers_read_the_sensor_only_and_everything_else_is_the_twin(na
         if component.name == "sensors":
             assert component.fmu == "AuvSensors" and dict(component.parameters) == {"seed": 1}
             assert component.step_size is None  # it samples at 20 Hz itself, from the 1 ms base step
-        else:
+        else:  # the designs for the sensors (tests/test_sensors_designs.py) change the gains and surfaces only
             original = twin.component(component.name)
             step = CONTROLLER_STEP if component.controller is not None else None
-            assert (component.fmu, component.parameters, component.step_size) == (original.fmu, original.parameters,
-                                                                                   step)
+            assert (component.fmu, component.step_size) == (original.fmu, step)
+            if component.controller is None:
+                designed = {f"S_{tag}{i}" for tag in "yz" for i in (1, 2, 3)}
+                assert {k: v for k, v in component.parameters if k not in designed} == \
+                    {k: v for k, v in original.parameters if k not in designed}
     assert (system.start_time, system.stop_time, system.step_size) == (twin.start_time, twin.stop_time,
                                                                        twin.step_size)
 
@@ -93,10 +96,22 @@ def _pass_through():
     return Edits(set=tuple(values), step_of=(("steering", BASE_STEP), ("diving", BASE_STEP)))
 
 
+def _designs_of(name):
+    """The edits that give the twin the -sensors system's designs: its controllers' parameters and the plant's
+    surfaces."""
+    system, twin = SYSTEMS[name], SYSTEMS[_twin(name)]
+    values = []
+    for component in system.components:
+        if component.name != "sensors":
+            bound = dict(twin.component(component.name).parameters)
+            values += [(f"{component.name}.{k}", v) for k, v in component.parameters if bound.get(k, None) != v]
+    return Edits(set=tuple(values))
+
+
 @pytest.mark.parametrize("name", ["auv-fast1-signdo-sensors", "auv-slow-sta-sensors", "npsauv-beam-ude-sensors"])
 def test_with_the_sensor_passing_through_the_system_is_its_twin_bit_for_bit(native_fmu_dir, name):
     sensed = simulate(native_fmu_dir / f"{name}.ssp", stop_time=3.0, edits=_pass_through())
-    twin = simulate(native_fmu_dir / f"{_twin(name)}.ssp", stop_time=3.0)
+    twin = simulate(native_fmu_dir / f"{_twin(name)}.ssp", stop_time=3.0, edits=_designs_of(name))
     plant = [column for column in twin.dtype.names if column.startswith(("plant.", "steering.", "diving."))]
     assert len(plant) > 10
     for column in plant:

@@ -91,6 +91,7 @@ LEVANT_K3, LEVANT_K4 = 1.5, 1.1  # K3 = 1.5 sqrt(L), K4 = 1.1 L (point 5)
 UNCERTAINTY_GRID = 21  # plants scaled by 1 + p', p' evenly over [-p, p]
 BANDWIDTHS = np.geomspace(1e-3, 1e2, 51)  # rad/s, searched for w_s (then refined by bisection)
 TIGHTNESS = np.geomspace(1e-4, 1e6, 41)  # 1 / e_max of the LQI weights, searched (then refined)
+FINER_GRID = 20  # the grid of a search that finds nothing on its own grid, this many times finer
 SEARCH_REFINEMENT = 24  # bisection steps in log scale: 1e-7 relative on these grids
 SIGNALS = {"steering": "heading", "diving": "depth"}  # the Reference FMU signal each plane tracks
 PLANE_CHANNELS = {"steering": ("v", "r", "psi"), "diving": ("q", "theta", "z")}  # AuvSensors' channels of x1..x3
@@ -405,12 +406,16 @@ def _largest_keeping(keeps, grid, what, condition):
     """The largest x (on the ascending grid, then refined) with keeps(x); DesignError if none on the grid.
 
     Searched from the top: the margin falls as the bandwidth grows, but very slow designs can lose it too
-    (their loops cross over more than once), so the first x that keeps it from above is the answer."""
+    (their loops cross over more than once), so the first x that keeps it from above is the answer. If no x of
+    the grid keeps it (the noise of point 8 can leave a window narrower than the grid's spacing between the
+    margin of a slow integral surface and the noise of a fast one), the search is repeated once on a grid
+    FINER_GRID times finer."""
     if keeps(grid[-1]):
         raise DesignError(f"{what} up to {grid[-1]:g} keeps {condition}: the rule sets no limit in range")
-    for low, high in zip(grid[-2::-1], grid[:0:-1]):
-        if keeps(low):
-            return _fastest(keeps, low, high)
+    for search in (grid, np.geomspace(grid[0], grid[-1], (len(grid) - 1) * FINER_GRID + 1)):
+        for low, high in zip(search[-2::-1], search[:0:-1]):
+            if keeps(low):
+                return _fastest(keeps, low, high)
     raise DesignError(f"no {what} from {grid[0]:g} to {grid[-1]:g} keeps {condition}")
 
 
