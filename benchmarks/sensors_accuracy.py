@@ -13,7 +13,13 @@ and the controllers stepped every base step) and the 20 Hz alone (no noise). The
 table (and writes it to --markdown). Deterministic: the numbers do not depend on the machine's load.
 --integral: the SMC systems only, each plane's controller (in the twin and in every run) with the parameters of the
 same rule's design with the integral sliding surface (auv_cosim.design.rule, integral=True, for the system's design
-current), set as edits as benchmarks/integral_surface.py does: the issue's targets are for that surface.
+current), set as edits as benchmarks/integral_surface.py does (the -fins designs with the integral surface: since
+the -sensors systems bind their own designs, ssp/designs/sensors-*, this is the "before" of docs/sensors.md).
+--explicit-sta: the STA systems only, their -sensors runs (not the twin) with discretisation = explicit on both
+planes instead of the table's implicit, to measure what the implicit super-twisting step does at 50 ms.
+--estimation: instead, for the -sensors systems on the AUV planes with an observer (signDO, UDE, STA; the NpsAuv
+has no lumped-disturbance output), RMS(e - e_hat) / RMS(e) per plane over t >= 10 s, as the report's "estimates"
+rule measures it (auv_cosim.study.report.judge.estimates, run_metrics.plane_metrics), for the twin and each seed.
 """
 import argparse
 import math
@@ -87,6 +93,29 @@ def variant_edits(variant, seed, extra=()):
     return Edits(set=tuple(values))
 
 
+def estimation(archive, stop_time, edits=None):
+    """{plane: RMS(e - e_hat) / RMS(e)} over t >= TRANSIENT (the report's estimation ratio)."""
+    from auv_cosim.master import simulate
+    from auv_cosim.study import metrics as study_metrics
+
+    table = simulate(archive, stop_time=stop_time, edits=edits,
+                     outputs=["plant.e_y", "plant.e_z", "steering.e_hat", "diving.e_hat"])
+    t = table["time"]
+    return {plane: study_metrics.estimation_error_rms(t, table[lumped], table[f"{plane}.e_hat"], TRANSIENT)
+            / study_metrics.rms(table[lumped][t >= TRANSIENT - 1e-9])
+            for plane, lumped in (("steering", "plant.e_y"), ("diving", "plant.e_z"))}
+
+
+def estimation_markdown(results, seeds):
+    lines = [f"RMS(e - e_hat) / RMS(e) over t >= 10 s (the report's rule: at most 0.1); the -fins twin / **the "
+             f"-sensors system**, seeds {', '.join(str(s) for s in seeds)}.", "",
+             "| system | steering | diving |", "|---|---|---|"]
+    for name, (twin, rows) in results.items():
+        cells = [f"{twin[p]:.3f} / **{', '.join(f'{r[p]:.3f}' for r in rows)}**" for p in ("steering", "diving")]
+        lines.append(f"| {name} | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
 def run(archive, stop_time, edits=None):
     from auv_cosim.master import simulate
 
@@ -147,6 +176,8 @@ def main(argv=None):
     parser.add_argument("--systems", nargs="*", help="-sensors systems (default: all)")
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
     parser.add_argument("--integral", action="store_true", help="the SMC systems with the integral-surface design")
+    parser.add_argument("--explicit-sta", action="store_true", help="the STA systems with the explicit STA step")
+    parser.add_argument("--estimation", action="store_true", help="the observers' RMS(e - e_hat) / RMS(e) instead")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from auv_cosim.ssp.scenarios import SYSTEMS
@@ -155,12 +186,26 @@ def main(argv=None):
     names = args.systems or [name for name in SYSTEMS if name.endswith("-sensors")]
     if args.integral:
         names = [name for name in names if controller_of(name) != "lqi"]
+    if args.explicit_sta:
+        names = [name for name in names if controller_of(name) == "sta"]
     native = args.fmus / "native"
+    if args.estimation:
+        names = [name for name in names if name.startswith("auv-") and controller_of(name) != "lqi"]
+        results = {name: (estimation(native / f"{twin_of(name)}.ssp", args.stop_time),
+                          [estimation(native / f"{name}.ssp", args.stop_time, variant_edits("sensors", seed))
+                           for seed in args.seeds]) for name in names}
+        table = estimation_markdown(results, args.seeds)
+        print(table)
+        if args.markdown:
+            args.markdown.write_text(table + "\n")
+        return
     results = {}
     for name in names:
         extra = integral_settings(name) if args.integral else ()
+        explicit = tuple((f"{plane}.discretisation", "explicit") for plane in ("steering", "diving")
+                         if args.explicit_sta)
         twin = run(native / f"{twin_of(name)}.ssp", args.stop_time, Edits(set=extra) if extra else None)
-        runs = {variant: [run(native / f"{name}.ssp", args.stop_time, variant_edits(variant, seed, extra))
+        runs = {variant: [run(native / f"{name}.ssp", args.stop_time, variant_edits(variant, seed, extra + explicit))
                           for seed in (args.seeds if variant != "sampled" else args.seeds[:1])]
                 for variant in ("noisy", "sampled", "sensors")}
         results[name] = (twin, runs)
