@@ -70,15 +70,15 @@ def test_a_noisy_design_puts_the_fin_on_its_rate_limit_in_at_most_the_gaussian_s
     assert all(share <= beyond_2_std + 0.003 for share in shares.values()), shares
 
 
-def test_noise_slows_the_design_and_none_leaves_it_as_it_was():
-    clean = plane_design(plane="diving", sample_period=TS, **FAST2)
-    zero = plane_design(plane="diving", sample_period=TS, noise=(0.0, 0.0, 0.0), **FAST2)
-    widths = [plane_design(plane="diving", sample_period=TS, noise=(0.0, 0.0, std), **FAST2).smc.bandwidth
-              for std in (0.015, 0.02, 0.05)]
-    assert zero.smc == clean.smc and zero.lqi == clean.lqi
-    assert clean.smc.bandwidth > widths[0] > widths[1] > widths[2]
-    # below the noise that binds, nothing changes: 1 mm of depth noise keeps the fin rate far within its limit
-    assert plane_design(plane="diving", sample_period=TS, noise=(0.0, 0.0, 0.001), **FAST2).smc == clean.smc
+def test_noise_slows_the_design_and_noise_that_does_not_bind_leaves_it_as_it_was():
+    clean = plane_design(plane="steering", sample_period=TS, **FAST2)
+    widths = [plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, std), **FAST2).smc.bandwidth
+              for std in (HEADING_NOISE, 3.0 * HEADING_NOISE)]
+    assert clean.smc.bandwidth > widths[0] > widths[1]
+    # 1 mrad of heading noise keeps the fin rate's 2 std within the limit at the noise-free w_s: nothing changes
+    quiet = plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, 1e-3), **FAST2)
+    assert all(keeps_noise(quiet.spec, law) for law in smc_laws(clean.spec.a, clean.smc).values())
+    assert quiet.smc == clean.smc and quiet.lqi == clean.lqi
 
 
 def test_given_poles_that_let_the_noise_drive_the_fin_rate_are_named_in_the_verdict():
