@@ -6,6 +6,7 @@ from auv_cosim.design.rule import (LEVANT_K3, LEVANT_K4, NOISE_SIGMAS, PLANE_CHA
 from auv_cosim.design.simulation import SETTLED_AFTER, SIMULATION_TIME, TITLES, TRACKED
 
 UNITS = {"steering": "rad", "diving": "m"}  # of the tracked state x3 (heading, depth)
+CHANNEL_UNITS = {"steering": ("m/s", "rad/s", "rad"), "diving": ("rad/s", "rad", "m")}  # of x1..x3 (PLANE_CHANNELS)
 NOTE_RATE_BANDWIDTH = 0.52 / 0.349  # rad/s: fin_rate / fin_limit at which the note measured the 55 deg
 
 
@@ -38,7 +39,9 @@ def _noise_spec_lines(spec):
     if not any(spec.noise):
         return []
     names = PLANE_CHANNELS.get(spec.plane, ("x1", "x2", "x3"))
-    noise = ", ".join(f"{name} {std:g}" for name, std in zip(names, spec.noise) if std)
+    units = CHANNEL_UNITS.get(spec.plane, ("", "", ""))
+    noise = ", ".join(f"{name} {std:g}{f' {unit}' if unit else ''}"
+                      for name, std, unit in zip(names, spec.noise, units) if std)
     return [f"measurement noise (std per sample, white): {noise}; 2 std of the fin rate it causes within "
             f"{spec.fin_rate:g} rad/s (auv_cosim.design.rule, point 8)"]
 
