@@ -72,9 +72,8 @@ def test_a_noisy_design_puts_the_fin_on_its_rate_limit_in_at_most_the_gaussian_s
 
 def test_noise_slows_the_design_and_noise_that_does_not_bind_leaves_it_as_it_was():
     clean = plane_design(plane="steering", sample_period=TS, **FAST2)
-    widths = [plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, std), **FAST2).smc.bandwidth
-              for std in (HEADING_NOISE, 3.0 * HEADING_NOISE)]
-    assert clean.smc.bandwidth > widths[0] > widths[1]
+    noisy = plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, HEADING_NOISE), **FAST2)
+    assert noisy.smc.bandwidth < 0.9 * clean.smc.bandwidth and noisy.lqi.error_weight > clean.lqi.error_weight
     # 1 mrad of heading noise keeps the fin rate's 2 std within the limit at the noise-free w_s: nothing changes
     quiet = plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, 1e-3), **FAST2)
     assert all(keeps_noise(quiet.spec, law) for law in smc_laws(clean.spec.a, clean.smc).values())
