@@ -56,11 +56,23 @@ def test_without_a_lag_the_mean_rate_is_the_commands_2_over_sqrt_pi_sigma_over_t
     assert noise_fin_mean_rate(slow_lag, law) == pytest.approx(2.0 / math.sqrt(math.pi) * sigma_d / TS, rel=1e-12)
 
 
-def test_a_noisy_design_puts_the_fin_on_its_rate_limit_in_at_most_the_gaussian_share_beyond_2_std():
+@pytest.fixture(scope="module")
+def clean():
+    """The fast2 steering design at 20 Hz without noise (about 1 s of CPU)."""
+    return plane_design(plane="steering", sample_period=TS, **FAST2)
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    """The same with the AuvSensors' heading noise."""
+    return plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, HEADING_NOISE), **FAST2)
+
+
+def test_a_noisy_design_puts_the_fin_on_its_rate_limit_in_at_most_the_gaussian_share_beyond_2_std(noisy):
     """The fast2 steering design at 20 Hz with the AuvSensors' heading noise: each loop's held noise, simulated
     through the lag, drives the fin beyond its rate limit in at most erfc(2 / sqrt 2) = 4.55 % of the samples, and
     the binding loop (UDE's, as for the margin) in about that share: the rule caps the bandwidth there."""
-    design = plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, HEADING_NOISE), **FAST2)
+    design = noisy
     beyond_2_std = math.erfc(NOISE_SIGMAS / math.sqrt(2.0))
     shares = {}
     for name, law in smc_laws(design.spec.a, design.smc).items():
@@ -70,9 +82,7 @@ def test_a_noisy_design_puts_the_fin_on_its_rate_limit_in_at_most_the_gaussian_s
     assert all(share <= beyond_2_std + 0.003 for share in shares.values()), shares
 
 
-def test_noise_slows_the_design_and_noise_that_does_not_bind_leaves_it_as_it_was():
-    clean = plane_design(plane="steering", sample_period=TS, **FAST2)
-    noisy = plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, HEADING_NOISE), **FAST2)
+def test_noise_slows_the_design_and_noise_that_does_not_bind_leaves_it_as_it_was(clean, noisy):
     assert noisy.smc.bandwidth < 0.9 * clean.smc.bandwidth and noisy.lqi.error_weight > clean.lqi.error_weight
     # 1 mrad of heading noise keeps the fin rate's 2 std within the limit at the noise-free w_s: nothing changes
     quiet = plane_design(plane="steering", sample_period=TS, noise=(0.0, 0.0, 1e-3), **FAST2)
