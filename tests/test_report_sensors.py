@@ -9,7 +9,9 @@ import pytest
 
 from auv_cosim.master import simulate
 from auv_cosim.plant_fmu.auv_sensors.model import CHANNEL_NAMES
-from auv_cosim.ssp.scenarios import SENSORS_CONTROLLER_STEP, SENSORS_SEED, SYSTEMS
+from auv_cosim.design.parameter_set import read_parameter_set
+from auv_cosim.ssp.scenarios import (FINS_CONTROLLER_OPTIONS, SENSORS_CONTROLLER_STEP, SENSORS_SEED, SYSTEMS,
+                                     sensors_design_path)
 from auv_cosim.study import report
 from auv_cosim.study.report import sensors
 
@@ -30,12 +32,29 @@ def test_every_controller_gets_the_strictest_target_that_names_it():
     assert sensors.targets("sta") == (math.radians(0.1), 0.02)
 
 
-def test_the_twin_is_the_system_without_the_sensor():
+def _designed_names(current):
+    """Every parameter name the -sensors designs of a design current bind, with and without its group's prefix
+    (a controller's gains, the plant's fin and designed surfaces S_y*, S_z*, the Reference's limits)."""
+    names = {f"S_{tag}{i}" for tag in "yz" for i in (1, 2, 3)}
+    for plane in ("steering", "diving"):
+        _, groups = read_parameter_set(sensors_design_path(current, plane, ".ssv"))
+        names |= {name for group in groups.values() for name in group}
+    return names | {name for options in FINS_CONTROLLER_OPTIONS.values() for name, _ in options}
+
+
+def test_the_twin_is_the_system_without_the_sensor_and_with_the_fins_designs():
+    """The same components, but the sensor; every parameter the twin binds bound in the -sensors system too, to the
+    same value unless the -sensors designs bind it (they are made for what the controllers measure)."""
     assert sensors.twin_of(PLANE_SYSTEM) == "auv-fast2-sta-fins" and sensors.twin_of(BEAM_SYSTEM) == "npsauv-beam-lqi"
-    for name in (PLANE_SYSTEM, BEAM_SYSTEM):
+    for name, current in ((PLANE_SYSTEM, "fast2"), (BEAM_SYSTEM, "slow")):
         twin, own = SYSTEMS[sensors.twin_of(name)], SYSTEMS[name]
         assert [c.name for c in own.components if c.name != "sensors"] == [c.name for c in twin.components]
-        assert all(c.parameters == twin.component(c.name).parameters for c in own.components if c.name != "sensors")
+        designed = _designed_names(current)
+        for component in twin.components:
+            theirs, ours = dict(component.parameters), dict(own.component(component.name).parameters)
+            assert set(theirs) <= set(ours), component.name
+            changed = {key for key in theirs if ours[key] != theirs[key]}
+            assert changed <= designed, (component.name, changed - designed)
 
 
 def _with_integral_gains(system, gains):
