@@ -866,7 +866,7 @@ def _with_sensors_designs(system, current):
                .replace(f"of the -fins designs ssp/designs/fins-{current}-", f"of the -sensors designs "
                                                                              f"ssp/designs/sensors-{current}-")
                + f"; designed for it ({SENSORS_DESIGNED})")
-    title = system.title.replace("designed within the fins", "designed within the fins for the sensors").replace(
+    title = system.title.replace("designed within the fins", "designed for the fins and sensors").replace(
         "of the -fins designs", "of the -sensors designs")
     return check_fin_stop(replace(designed, summary=summary, title=title))
 
