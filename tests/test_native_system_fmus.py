@@ -101,7 +101,11 @@ def test_the_pythonfmu_system_fmus_variables_and_experiment_and_validation_clean
         assert validate_fmu(str(native)) == []
     with zipfile.ZipFile(native) as archive:
         names = archive.namelist()
-    assert {name.split("/")[1] for name in names if name.startswith("binaries/")} == {"linux64"}
+    inner = {name.split("/")[2] for name in names if name.startswith("resources/fmus/")}
+    inner_platforms = set.intersection(*({name.split("/")[4] for name in names if name.startswith(
+        f"resources/fmus/{folder}/binaries/")} for folder in inner))
+    platforms = {name.split("/")[1] for name in names if name.startswith("binaries/")}
+    assert "linux64" in platforms and platforms == inner_platforms & {"linux64", "win64"}  # win64 where mingw-w64 is
     assert not [name for name in names if "pythonfmu" in name.lower() or name.endswith(".py")]
     assert "sources/master_loop.c" in names and "sources/system_table.c" in names
     assert {"documentation/licenses/auv-cosim-MIT.txt", "documentation/licenses/fmi2-headers-BSD-2-Clause.txt"} <= \

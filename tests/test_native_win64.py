@@ -1,20 +1,24 @@
-"""The native FMUs' win64 binaries (cross-compiled with mingw-w64), run under wine by a plain Windows C host.
+"""The native FMUs' and the native system FMUs' win64 binaries (cross-compiled with mingw-w64), run under wine by
+a plain Windows C host (tests/c_host/win64_host.c: LoadLibrary, no Python).
 
 Skipped, with the reason, where mingw-w64 or wine is missing. The Windows C library's transcendental
 functions (sin, exp, log, ...) are not glibc's, so the win64 numbers are compared with the Linux binary's
 to 1e-12 (relative to max(1, |value|)), and are equal bit for bit where a model needs only arithmetic and
-sqrt.
+sqrt. A native system FMU's win64 binary loads its inner FMUs' DLLs with LoadLibrary (system_fmu.c): its
+outputs are the linux64 native system FMU's, bit for bit where no inner FMU uses the functions that differ.
 """
 import os
 import shutil
 import struct
 import subprocess
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 
 from auv_cosim.builder.native import WIN64_COMPILER, native_fmus, win64_compiler
+from auv_cosim.builder.native_system_fmus import build_native_system_fmus
 from tests.native_support import native_folder, recorded_inputs, run
 
 WINE = shutil.which("wine64") or shutil.which("wine")
@@ -28,54 +32,7 @@ H = 1e-2  # s
 STEPS = 300
 ARITHMETIC_ONLY = ("ThirdOrderPlant", "SignDoSmc", "UdeSmc", "StaSmc", "LqiController")  # +, -, *, /, sqrt
 
-HOST_SOURCE = r"""
-/* A plain Windows FMI 2.0 importer: load the DLL, initialise with the defaults, then for each of the steps
- * read a line of the input file ("v1 v2 ..."), set the inputs, doStep and print the outputs (%.17g). */
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <windows.h>
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment e, fmi2String i, fmi2Status s, fmi2String c, fmi2String m, ...)
-{
-    va_list a; va_start(a, m); vfprintf(stderr, m, a); va_end(a); fputc('\n', stderr);
-}
-
-#define LOAD(name) name##TYPE *name = (name##TYPE *)GetProcAddress(library, #name)
-
-int main(int argc, char **argv)
-{
-    /* dll guid h steps inputs.txt n_inputs vr... n_outputs vr... */
-    HMODULE library = LoadLibraryA(argv[1]);
-    if (!library) { fprintf(stderr, "LoadLibrary failed: %lu\n", GetLastError()); return 1; }
-    LOAD(fmi2Instantiate); LOAD(fmi2SetupExperiment); LOAD(fmi2EnterInitializationMode);
-    LOAD(fmi2ExitInitializationMode); LOAD(fmi2SetReal); LOAD(fmi2GetReal); LOAD(fmi2DoStep);
-    double h = atof(argv[3]);
-    long steps = atol(argv[4]);
-    FILE *file = fopen(argv[5], "r");
-    int at = 6, n_in = atoi(argv[at++]);
-    fmi2ValueReference in[64], out[64]; double in_values[64], out_values[64];
-    for (int i = 0; i < n_in; i++) in[i] = (fmi2ValueReference)atol(argv[at++]);
-    int n_out = atoi(argv[at++]);
-    for (int i = 0; i < n_out; i++) out[i] = (fmi2ValueReference)atol(argv[at++]);
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = fmi2Instantiate("win64", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
-    if (!c || !file) return 1;
-    fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-    fmi2EnterInitializationMode(c);
-    if (fmi2ExitInitializationMode(c) != fmi2OK) return 1;
-    for (long n = 0; n < steps; n++) {
-        for (int i = 0; i < n_in; i++)
-            if (fscanf(file, "%lf", &in_values[i]) != 1) return 1;
-        fmi2SetReal(c, in, n_in, in_values);
-        if (fmi2DoStep(c, n * h, h, fmi2True) != fmi2OK) return 1;
-        fmi2GetReal(c, out, n_out, out_values);
-        for (int i = 0; i < n_out; i++) printf("%.17g%c", out_values[i], i + 1 < n_out ? ' ' : '\n');
-    }
-    return 0;
-}
-"""
+HOST_SOURCE = Path(__file__).resolve().parent / "c_host" / "win64_host.c"  # LoadLibrary, no dlopen
 
 
 @pytest.fixture(scope="module")
@@ -89,11 +46,9 @@ def windows(tmp_path_factory):
     import fmpy
 
     folder = tmp_path_factory.mktemp("win64_host")
-    source = folder / "host.c"
-    source.write_text(HOST_SOURCE)
     host = folder / "host.exe"
     headers = os.path.join(os.path.dirname(fmpy.__file__), "c-code")
-    subprocess.run([win64_compiler(), "-std=c99", "-O2", "-I", headers, "-o", str(host), str(source)],
+    subprocess.run([win64_compiler(), "-std=c99", "-O2", "-I", headers, "-o", str(host), str(HOST_SOURCE)],
                    check=True, capture_output=True, text=True)
     environment = {**os.environ, "WINEPREFIX": str(folder / "prefix"), "WINEDEBUG": "-all", "WINEDLLOVERRIDES":
                    "mscoree,mshtml="}
@@ -113,7 +68,7 @@ def test_the_win64_binary_runs_under_wine_with_the_linux_numbers(native, windows
     rows = recorded_inputs(len(inputs), STEPS, seed=3, scale=0.3) if inputs else [[]] * STEPS
     input_file = tmp_path / "inputs.txt"
     input_file.write_text("".join(" ".join(repr(v) for v in row) + "\n" for row in rows))
-    command = [WINE, str(host), str(dll), description.guid, repr(H), str(STEPS), str(input_file), str(len(inputs)),
+    command = [WINE, str(host), str(dll), description.guid, "", repr(H), str(STEPS), str(input_file), str(len(inputs)),
                *map(str, inputs), str(len(outputs)), *map(str, outputs)]
     done = subprocess.run(command, capture_output=True, text=True, env=environment, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -126,3 +81,75 @@ def test_the_win64_binary_runs_under_wine_with_the_linux_numbers(native, windows
     if fmu in ARITHMETIC_ONLY:
         assert [struct.pack("d", v) for row in windows_rows for v in row] == \
             [struct.pack("d", v) for row in linux_rows for v in row]
+
+
+# -- the native system FMU (auv_cosim/system_fmu/c/system_fmu.c): its win64 binary loads the inner FMUs' DLLs --
+SYSTEMS = ("benchmark-fast-sta", "auv-fast2-sta-fins", "npsauv-gm-ude", "auv-fast2-lqi-sensors")
+SYSTEM_STEPS = 200  # one wine process per system, 200 system steps
+# the FMUs whose own win64 numbers differ from Linux's in the last bits (Windows' sin, cos, exp...); every other FMU
+# gave the Linux numbers bit for bit (docs/native.md), and so does a system of them
+TRANSCENDENTAL = ("NpsAuv", "Reference")
+
+
+@pytest.fixture(scope="module")
+def win64_system_fmus(native_system_fmu_dir, tmp_path_factory):
+    """{system: its native system FMU}, with linux64 and win64 binaries, for SYSTEMS."""
+    paths = build_native_system_fmus(native_system_fmu_dir, tmp_path_factory.mktemp("win64_systems"), SYSTEMS,
+                                     win64=True)
+    return {path.stem: path for path in paths}
+
+
+def _windows_uri(folder):
+    """The file: URI a Windows importer gives for folder (wine maps the drive Z: to /)."""
+    return "file:///Z:" + Path(folder).as_uri()[len("file://"):]
+
+
+def _run_under_wine(windows, path, folder, steps, remove=None):
+    """The win64 host's run of the native system FMU at path, extracted into folder (without the file remove):
+    (the completed process, the inner FMUs' model identifiers)."""
+    host, environment = windows
+    description = read_model_description(str(path))
+    with zipfile.ZipFile(path) as archive:
+        archive.extractall(folder)
+        names = archive.namelist()
+    if remove:
+        (folder / remove).unlink()
+    inner = {name.split("/")[2] for name in names if name.startswith("resources/fmus/")}
+    dlls = {name.split("/")[2]: Path(name).stem for name in names if "/binaries/win64/" in name}
+    assert set(dlls) == inner  # every inner FMU has its win64 binary
+    outputs = [v.valueReference for v in description.modelVariables if v.causality == "output"]
+    dll = folder / "binaries" / "win64" / f"{description.coSimulation.modelIdentifier}.dll"
+    command = [WINE, str(host), "-0", str(dll), description.guid, _windows_uri(folder / "resources"),
+               repr(float(description.defaultExperiment.stepSize)), str(steps), "-", "0", str(len(outputs)),
+               *map(str, outputs)]
+    done = subprocess.run(command, capture_output=True, text=True, env=environment, timeout=300)
+    return done, set(dlls.values())
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_the_native_system_fmus_win64_binary_gives_the_linux_numbers(win64_system_fmus, windows, system, tmp_path):
+    """Under wine, from the outputs after initialisation on, every output at every step; bit for bit unless an
+    inner FMU is one whose own win64 numbers differ in the last bits (TRANSCENDENTAL, above)."""
+    path = win64_system_fmus[system]
+    done, inner = _run_under_wine(windows, path, tmp_path, SYSTEM_STEPS)
+    assert done.returncode == 0, done.stderr[-2000:]
+    windows_rows = [[float(v) for v in line.split()] for line in done.stdout.splitlines() if line.strip()]
+    linux_rows = run(path, (), [[]] * SYSTEM_STEPS, float(read_model_description(str(path)).defaultExperiment.stepSize))
+    assert len(windows_rows) == len(linux_rows) == SYSTEM_STEPS + 1
+    pairs = [(a, b) for windows_row, linux_row in zip(windows_rows, linux_rows) for a, b in zip(windows_row, linux_row)]
+    assert len(pairs) == len(linux_rows) * len(linux_rows[0])
+    assert max(abs(a - b) / max(1.0, abs(b)) for a, b in pairs) <= 1e-12, system
+    if not inner & set(TRANSCENDENTAL):
+        assert [struct.pack("d", a) for a, _ in pairs] == [struct.pack("d", b) for _, b in pairs], system
+
+
+def test_a_missing_inner_dll_is_fmi2error_naming_the_component(win64_system_fmus, windows, tmp_path):
+    """The win64 binary of an inner FMU deleted from the extracted FMU: initialisation fails with fmi2Error and a
+    message naming the component, its FMU and LoadLibrary's error; no crash."""
+    path = win64_system_fmus[SYSTEMS[0]]
+    with zipfile.ZipFile(path) as archive:
+        (victim,) = [name for name in archive.namelist() if name.endswith("/binaries/win64/StaSmc.dll")]
+    done, _ = _run_under_wine(windows, path, tmp_path, 1, remove=victim)
+    assert done.returncode == 1
+    assert "cannot load its binary" in done.stderr and "StaSmc.dll: LoadLibrary failed with error" in done.stderr
+    assert "fmi2ExitInitializationMode failed" in done.stderr

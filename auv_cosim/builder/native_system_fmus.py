@@ -5,8 +5,8 @@ importer to run CPython although every FMU inside it is native. The native syste
 same FMU in C: the same modelDescription.xml (variables, value references, causalities, units, descriptions,
 DefaultExperiment; only the GUID, the generation tool and the list of source files change), the same inner FMUs
 unpacked in resources/fmus/, and a binary compiled from auv_cosim/system_fmu/c/system_fmu.c, which loads the
-inner FMUs with dlopen and steps them with the master's own loop (auv_cosim/master/master_loop.c, included
-unchanged).
+inner FMUs with dlopen (LoadLibrary on Windows) and steps them with the master's own loop
+(auv_cosim/master/master_loop.c, included unchanged).
 
 What the master computes from the SSD (the pythonfmu system FMU's resources/system.json: components, result
 columns, wiring with factors and offsets, bindings) becomes a generated C table, system_table.c, compiled into
@@ -16,7 +16,9 @@ compiled once per build; each system compiles only its table and links (a fracti
 
 The FMU ships sources/ (system_fmu.c, master_loop.c, the layer's values.c and headers, the generated table and
 buildDescription.xml): they build its binary; the inner FMUs are resources, each with its own sources/. It
-declares linux64 only: the loader calls dlopen (POSIX), and the inner FMUs have no other binary here.
+declares only the platforms every part of it has: linux64, and win64 (binaries/win64/<id>.dll, cross-compiled
+with mingw-w64 as the native FMUs' win64 binaries, auv_cosim.builder.native) where the cross compiler is
+installed and every inner FMU has its win64 binary.
 """
 import hashlib
 import importlib.resources
@@ -31,14 +33,17 @@ from pathlib import Path, PurePosixPath
 
 from auv_cosim.builder.fmus import BuildError
 from auv_cosim.builder.licenses import licence_entries
-from auv_cosim.builder.native import build_description, compiler, native_model_description
+from auv_cosim.builder.native import (WIN64_FLAGS, build_description, compiler, native_model_description,
+                                      win64_compiler)
 from auv_cosim.fmi import calling_sequence
 from auv_cosim.system_fmu.slave import CONFIG
 
 NATIVE_SYSTEM_FOLDER = "native-system"  # <fmus>/native-system/<system>.fmu, beside <fmus>/native/
 GENERATION_TOOL = "auv-cosim native system FMU (C99)"
 GUID_NAMESPACE = uuid.UUID("8b0f3c1e-2d4a-5e6f-9a7b-1c2d3e4f5a6b")  # uuid5 of the FMU's files
-PLATFORM = "linux64"
+PLATFORM = "linux64"  # every native system FMU has it; win64 where it can (WIN64)
+WIN64 = "win64"
+SUFFIXES = {PLATFORM: ".so", WIN64: ".dll"}
 # the hand-written sources of the binary, by package: the system FMU, the master's loop, the FMI layer's helpers
 SOURCES = {"auv_cosim.system_fmu": ("c/system_fmu.c", "c/system_table.h"),
            "auv_cosim.master": ("master_loop.c",),
@@ -47,6 +52,9 @@ SOURCES = {"auv_cosim.system_fmu": ("c/system_fmu.c", "c/system_table.h"),
 COMPILED = ("system_fmu.c", "values.c")  # the translation units besides the table (system_fmu.c includes master_loop.c)
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden")
 LINK_FLAGS = ("-shared", "-Wl,--no-undefined", "-Wl,--as-needed", "-ldl", "-lm")
+# the native FMUs' win64 flags (auv_cosim.builder.native) without -shared, which links (WIN64_LINK_FLAGS)
+WIN64_COMPILE_FLAGS = tuple(flag for flag in WIN64_FLAGS if flag not in ("-shared", "-static-libgcc"))
+WIN64_LINK_FLAGS = ("-shared", "-static-libgcc", "-lm")  # KERNEL32.dll and msvcrt.dll only
 CONFIG_RESOURCE = f"resources/{CONFIG}"  # the pythonfmu system FMU's table (auv_cosim.builder.system_fmus)
 TYPE_CODES = {"Real": "TYPE_REAL", "Integer": "TYPE_INTEGER", "Boolean": "TYPE_BOOLEAN", "String": "TYPE_STRING"}
 
@@ -137,20 +145,38 @@ def _run(command, what):
         raise BuildError(f"compiling {what} failed: {result.stderr.strip()}")
 
 
-def compile_common(folder):
-    """sources/ without a table, and the objects every native system FMU links (compiled once per build)."""
+def toolchains(win64=None):
+    """{platform: (compiler, compile flags, link flags)}: linux64, and win64 with win64 (default: when mingw-w64
+    is installed)."""
+    chains = {PLATFORM: (compiler(), COMPILE_FLAGS, LINK_FLAGS)}
+    if win64 is None:
+        win64 = win64_compiler() is not None
+    if win64:
+        if win64_compiler() is None:
+            raise BuildError("native system FMUs: no x86_64-w64-mingw32-gcc for the win64 binaries (apt-get install "
+                             "gcc-mingw-w64-x86-64)")
+        chains[WIN64] = (win64_compiler(), WIN64_COMPILE_FLAGS, WIN64_LINK_FLAGS)
+    return chains
+
+
+def compile_common(folder, win64=None):
+    """sources/ without a table, and per platform (toolchains) the objects every native system FMU links
+    (compiled once per build): (sources, {platform: (toolchain, objects)})."""
     folder = Path(folder)
     sources = folder / "sources"
     sources.mkdir(parents=True)
     for name, path in source_files().items():
         shutil.copyfile(path, sources / name)
     (sources / "fmi2_calling_sequence.h").write_text(calling_sequence.c_header())
-    objects = []
-    for name in COMPILED:
-        output = folder / f"{Path(name).stem}.o"
-        _run([compiler(), *COMPILE_FLAGS, "-I", sources, "-c", "-o", output, sources / name], name)
-        objects.append(output)
-    return sources, objects
+    platforms = {}
+    for platform, chain in toolchains(win64).items():
+        objects = []
+        for name in COMPILED:
+            output = folder / f"{Path(name).stem}-{platform}.o"
+            _run([chain[0], *chain[1], "-I", sources, "-c", "-o", output, sources / name], f"{name} for {platform}")
+            objects.append(output)
+        platforms[platform] = (chain, objects)
+    return sources, platforms
 
 
 def _inner_fmus(archive):
@@ -170,6 +196,14 @@ def _inner_fmus(archive):
     return folders
 
 
+def _inner_platforms(folders):
+    """The platforms every inner FMU has a binary for ({folder: its files}, as _inner_fmus gives them)."""
+    found = [{PurePosixPath(name).parts[4] for name in names
+              if len(PurePosixPath(name).parts) > 5 and PurePosixPath(name).parts[3] == "binaries"}
+             for names in folders.values()]
+    return set.intersection(*found) if found else set()
+
+
 def _guid(identifier, description, sources, table_without_guid, inner):
     """uuid5 of everything the binary and its wiring are made of."""
     root = ET.fromstring(description)
@@ -185,12 +219,15 @@ def _guid(identifier, description, sources, table_without_guid, inner):
 
 def build_native_system_fmu(system_fmu, destination, common):
     """destination/<system>.fmu, the native system FMU of the pythonfmu system FMU at system_fmu (whose inner
-    FMUs are native); common: compile_common's (sources, objects). Returns its path."""
-    sources, objects = common
+    FMUs are native); common: compile_common's (sources, {platform: (toolchain, objects)}). Its binaries are
+    those of the platforms of common that every inner FMU has. Returns its path."""
+    sources, platforms = common
     with zipfile.ZipFile(system_fmu) as archive:
         description = archive.read("modelDescription.xml")
         config = json.loads(archive.read(CONFIG_RESOURCE))
-        inner = [(name, archive.read(name)) for names in _inner_fmus(archive).values() for name in names]
+        folders = _inner_fmus(archive)
+        inner = [(name, archive.read(name)) for names in folders.values() for name in names]
+        platforms = {platform: built for platform, built in platforms.items() if platform in _inner_platforms(folders)}
         records = [(name, archive.read(name)) for name in archive.namelist()
                    if name.startswith("resources/ssp/") and not name.endswith("/")]
     _check_layout(config, description)
@@ -200,15 +237,19 @@ def build_native_system_fmu(system_fmu, destination, common):
         temp = Path(temp)
         table = temp / "system_table.c"
         table.write_text(table_source(config, identifier, guid))
-        table_object = temp / "system_table.o"
-        _run([compiler(), *COMPILE_FLAGS, "-I", sources, "-c", "-o", table_object, table], f"{identifier}'s table")
-        binary = temp / f"{identifier}.so"
-        _run([compiler(), *COMPILE_FLAGS, "-o", binary, *objects, table_object, *LINK_FLAGS], f"{identifier}.so")
+        binaries = {}
+        for platform, ((cc, flags, link_flags), objects) in platforms.items():
+            table_object = temp / f"system_table-{platform}.o"
+            _run([cc, *flags, "-I", sources, "-c", "-o", table_object, table], f"{identifier}'s table for {platform}")
+            binary = binaries[platform] = temp / platform / f"{identifier}{SUFFIXES[platform]}"
+            binary.parent.mkdir()
+            _run([cc, *flags, "-o", binary, *objects, table_object, *link_flags], f"{binary.name}")
         c_files = sorted(COMPILED + (table.name,))  # master_loop.c is included by system_fmu.c
         path = Path(destination) / f"{config['system']}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as fmu:
             fmu.writestr("modelDescription.xml", native_model_description(description, guid, c_files, GENERATION_TOOL))
-            fmu.write(binary, f"binaries/{PLATFORM}/{identifier}.so")
+            for platform, binary in binaries.items():
+                fmu.write(binary, f"binaries/{platform}/{binary.name}")
             for name, data in inner + records:
                 fmu.writestr(name, data)
             for file in sorted(Path(sources).iterdir()):
@@ -229,9 +270,10 @@ def _build_description(identifier, c_files):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def build_native_system_fmus(directory, destination, systems=None):
+def build_native_system_fmus(directory, destination, systems=None, win64=None):
     """One native system FMU per pythonfmu system FMU of directory (default: every <name>.fmu there that holds
-    resources/system.json and native inner FMUs), into destination; returns their paths."""
+    resources/system.json and native inner FMUs), into destination; win64: also the Windows binary of each whose
+    inner FMUs all have theirs (default: when mingw-w64 is installed). Returns their paths."""
     directory, destination = Path(directory), Path(destination)
     destination.mkdir(parents=True, exist_ok=True)
     if systems:
@@ -239,7 +281,7 @@ def build_native_system_fmus(directory, destination, systems=None):
     else:
         paths = [path for path in sorted(directory.glob("*.fmu")) if _is_system_fmu(path)]
     with tempfile.TemporaryDirectory(prefix="auvcosim_native_system_common_") as temp:
-        common = compile_common(temp)
+        common = compile_common(temp, win64)
         return [build_native_system_fmu(path, destination, common) for path in paths]
 
 

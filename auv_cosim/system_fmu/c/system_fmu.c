@@ -4,9 +4,10 @@
  * It does what the pythonfmu system FMU (auv_cosim/system_fmu/slave.py and system.py, with the status shim
  * auv_cosim/fmi/c/fmi2_status_shim.c) does, with the same variables, value references, DefaultExperiment and
  * messages, but needs no Python: its inner FMUs (the project's native FMUs, unpacked in resources/) are
- * loaded with dlopen and stepped by the master's own C loop, run_steps of auv_cosim/master/master_loop.c,
- * included here unchanged, with the wiring, factors, offsets and parameter bindings of the system's table
- * (system_table.c, generated per system by auv_cosim/builder/native_system_fmus.py).
+ * loaded with dlopen (LoadLibrary on Windows: binaries/win64/<id>.dll) and stepped by the master's own C
+ * loop, run_steps of auv_cosim/master/master_loop.c, included here unchanged, with the wiring, factors, offsets
+ * and parameter bindings of the system's table (system_table.c, generated per system by
+ * auv_cosim/builder/native_system_fmus.py).
  *
  * - Instantiation checks the GUID; the inner FMUs are loaded, instantiated, set up, given their bound
  *   parameters and initialised when initialisation mode is left (or when an output is read in it), in SSD
@@ -21,7 +22,7 @@
  *   the inner FMUs check their own parts. It is set into all inner FMUs or into none.
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -33,8 +34,26 @@
 #include "fmi2_calling_sequence.h"
 #include "system_table.h"
 
-/* the last base step of a run with no stop time (auv_cosim/master/stepping.py, UNBOUNDED) */
-#define UNBOUNDED_STEPS (1L << 62)
+/* The shared libraries of the inner FMUs: dlopen (POSIX) or LoadLibrary (Windows), their binaries/<platform>/. */
+#ifdef _WIN32
+#define WIN32_LEAN_AND_MEAN
+#include <windows.h>
+#define PLATFORM "win64"
+#define LIBRARY_SUFFIX ".dll"
+#else
+#include <dlfcn.h>
+#define PLATFORM "linux64"
+#define LIBRARY_SUFFIX ".so"
+#endif
+
+/* The base steps a run can count: long has 64 bits on Linux, 32 on Windows (LLP64). */
+#if LONG_MAX > 0x7fffffffL
+#define UNBOUNDED_STEPS (1L << 62) /* the last base step of a run with no stop time (auv_cosim/master/stepping.py) */
+#define MAX_RUN_STEPS (1L << 53)   /* the time grid start + n h holds every whole n up to 2^53 */
+#else
+#define UNBOUNDED_STEPS LONG_MAX
+#define MAX_RUN_STEPS (LONG_MAX / 2) /* 2^30 steps: 12 days at a 1 ms step */
+#endif
 
 /* The master's stepping loop (struct slave, run_steps), the one copy of the master's rule. */
 #include "master_loop.c"
@@ -416,14 +435,23 @@ static int uri_path(const char *uri, char *path, size_t size)
     }
     while (length > 1 && path[length - 1] == '/') length--;
     path[length] = '\0';
+#ifdef _WIN32
+    if (length > 2 && path[0] == '/' && path[2] == ':') /* file:///C:/a/b: the folder is C:/a/b */
+        memmove(path, path + 1, length--);
+#endif
     return length > 0;
 }
 
 /* A file: URI of a folder, percent-encoded. */
 static void folder_uri(const char *path, char *uri, size_t size)
 {
+#ifdef _WIN32
+    static const char *const safe = "-._~/:";
+    size_t at = (size_t)snprintf(uri, size, path[0] == '/' ? "file://" : "file:///"); /* file:///C:/a/b */
+#else
     static const char *const safe = "-._~/";
     size_t at = (size_t)snprintf(uri, size, "file://");
+#endif
     for (const unsigned char *c = (const unsigned char *)path; *c && at + 4 < size; c++) {
         if ((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') || strchr(safe, *c))
             uri[at++] = (char)*c;
@@ -433,30 +461,80 @@ static void folder_uri(const char *path, char *uri, size_t size)
     uri[at] = '\0';
 }
 
-#define BIND(inner, name) ((*(void **)&(inner)->name = dlsym((inner)->library, "fmi2" #name)) != NULL)
+#ifdef _WIN32
+/* LoadLibraryW of the UTF-8 path (backslashes, as LoadLibrary asks); NULL with why in error. */
+static void *open_library(const char *path, char *error, size_t size)
+{
+    wchar_t wide[8192];
+    int length = MultiByteToWideChar(CP_UTF8, MB_ERR_INVALID_CHARS, path, -1, wide, 8192);
+    if (length == 0) {
+        snprintf(error, size, "%s: not a UTF-8 path of at most 8191 characters", path);
+        return NULL;
+    }
+    for (wchar_t *c = wide; *c; c++)
+        if (*c == L'/') *c = L'\\';
+    HMODULE library = LoadLibraryExW(wide, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+    if (library == NULL) {
+        char text[512] = "";
+        DWORD code = GetLastError();
+        FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code, 0, text, sizeof text,
+                       NULL);
+        text[strcspn(text, "\r\n")] = '\0';
+        snprintf(error, size, "%s: LoadLibrary failed with error %lu%s%s", path, (unsigned long)code,
+                 text[0] ? ": " : "", text);
+    }
+    return (void *)library;
+}
+static void *library_function(void *library, const char *name) { return (void *)GetProcAddress((HMODULE)library, name); }
+static void close_library(void *library) { FreeLibrary((HMODULE)library); }
+static void function_error(const char *name, char *error, size_t size)
+{
+    snprintf(error, size, "GetProcAddress found no %s (error %lu)", name, (unsigned long)GetLastError());
+}
+#else
+static void *open_library(const char *path, char *error, size_t size)
+{
+    void *library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (library == NULL) snprintf(error, size, "%s", dlerror());
+    return library;
+}
+static void *library_function(void *library, const char *name) { return dlsym(library, name); }
+static void close_library(void *library) { dlclose(library); }
+static void function_error(const char *name, char *error, size_t size)
+{
+    const char *why = dlerror();
+    snprintf(error, size, "%s", why ? why : name);
+}
+#endif
+
+#define BIND(inner, name) ((*(void **)&(inner)->name = library_function((inner)->library, missing = "fmi2" #name)) \
+                           != NULL)
 
 /* Load and instantiate component index; 0, or 1 with why in s->failure. */
 static int load_component(System *s, Run *run, int index)
 {
     const ComponentInfo *info = &system_info.components[index];
     Inner *inner = &run->inner[index];
-    char path[8192], uri[16384], who[700];
+    char path[8192], uri[16384], who[700], error[2048];
     label(index, who, sizeof who);
-    snprintf(path, sizeof path, "%s/%s/binaries/linux64/%s.so", s->resources, info->folder, info->model_identifier);
-    inner->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    snprintf(path, sizeof path, "%s/%s/binaries/" PLATFORM "/%s" LIBRARY_SUFFIX, s->resources, info->folder,
+             info->model_identifier);
+    inner->library = open_library(path, error, sizeof error);
     if (inner->library == NULL) {
-        snprintf(s->failure, sizeof s->failure, "%s: cannot load its binary: %s", who, dlerror());
+        snprintf(s->failure, sizeof s->failure, "%s: cannot load its binary: %s", who, error);
         return 1;
     }
-    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(inner->library, "fmi2Instantiate");
+    const char *missing = "fmi2Instantiate";
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)library_function(inner->library, missing);
     if (!instantiate || !BIND(inner, FreeInstance) || !BIND(inner, SetupExperiment)
         || !BIND(inner, EnterInitializationMode) || !BIND(inner, ExitInitializationMode) || !BIND(inner, Terminate)
         || !BIND(inner, SetReal) || !BIND(inner, SetInteger) || !BIND(inner, SetBoolean) || !BIND(inner, SetString)
         || !BIND(inner, GetReal) || !BIND(inner, DoStep) || !BIND(inner, GetFMUstate) || !BIND(inner, SetFMUstate)
         || !BIND(inner, FreeFMUstate) || !BIND(inner, SerializedFMUstateSize) || !BIND(inner, SerializeFMUstate)
         || !BIND(inner, DeSerializeFMUstate)) {
-        snprintf(s->failure, sizeof s->failure, "%s: cannot load its binary: %s", who, dlerror());
-        dlclose(inner->library);
+        function_error(missing, error, sizeof error);
+        snprintf(s->failure, sizeof s->failure, "%s: cannot load its binary: %s", who, error);
+        close_library(inner->library);
         inner->library = NULL;
         return 1;
     }
@@ -466,7 +544,7 @@ static int load_component(System *s, Run *run, int index)
                                    fmi2False);
     if (inner->component == NULL) {
         failure_text(s, run, index, "fmi2Instantiate", 0, 0.0, -1);
-        dlclose(inner->library);
+        close_library(inner->library);
         inner->library = NULL;
         return 1;
     }
@@ -481,7 +559,7 @@ static void free_run(Run *run)
         if (!inner->fatal) inner->FreeInstance(inner->component);
     }
     for (int i = 0; i < run->loaded; i++)
-        dlclose(run->inner[i].library);
+        close_library(run->inner[i].library);
     while (run->message_count > 0) drop_message(run, 0);
     free(run->inner);
     free(run->slaves);
@@ -531,8 +609,8 @@ static void use_coupling(Run *run, int coupling, int stop_defined, double stop_t
     size_t at = 0;
     /* the base steps of the run: a component with a step of its own begins no period ending after them
      * (auv_cosim/master/stepping.py, last_starts; auv_cosim/system_fmu/system.py, System.steps) */
-    long steps = stop_defined ? (long)floor((stop_time - system_info.start_time) / system_info.step_size + 1e-6)
-                              : -1;
+    double grid = floor((stop_time - system_info.start_time) / system_info.step_size + 1e-6);
+    long steps = stop_defined && grid <= (double)MAX_RUN_STEPS ? (long)grid : -1; /* -1: unbounded */
     for (int i = 0; i < system_info.component_count; i++) {
         const ComponentInfo *info = &system_info.components[i];
         slave *entry = &run->slaves[i];
@@ -758,6 +836,12 @@ static long inner_steps(System *s, double t, double step)
         format_real(shown_now, sizeof shown_now, now);
         log_error(s, "doStep from t = %s s, but the system is at t = %s s: the communication point must match it "
                   "to 1e-6 of the step %s s", shown_t, shown_now, shown_h);
+        return 0;
+    }
+    if ((double)run->steps_done + count > (double)MAX_RUN_STEPS) {
+        format_real(shown_t, sizeof shown_t, t);
+        log_error(s, "doStep from t = %s s by %s s would pass the %ld steps of %s s a run can count on this "
+                  "platform", shown_t, shown, (long)MAX_RUN_STEPS, shown_h);
         return 0;
     }
     double end = system_info.start_time + (double)(run->steps_done + (long)count) * h;
@@ -1559,7 +1643,7 @@ static const char *parse_state(System *s, const unsigned char *bytes, size_t siz
         r.at += length;
     }
     if (r.at != r.end) return "the serialised bytes are not a system FMU state (bytes after its end)";
-    if (p->steps_done > (uint64_t)1 << 53) {
+    if (p->steps_done > (uint64_t)MAX_RUN_STEPS) {
         snprintf(why, why_size, "its step count %llu is not a whole number >= 0 that the time grid holds",
                  (unsigned long long)p->steps_done);
         return why;
