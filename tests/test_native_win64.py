@@ -8,6 +8,7 @@ sqrt. A native system FMU's win64 binary loads its inner FMUs' DLLs with LoadLib
 outputs are the linux64 native system FMU's, bit for bit where no inner FMU uses the functions that differ.
 """
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -153,3 +154,63 @@ def test_a_missing_inner_dll_is_fmi2error_naming_the_component(win64_system_fmus
     assert done.returncode == 1
     assert "cannot load its binary" in done.stderr and "StaSmc.dll: LoadLibrary failed with error" in done.stderr
     assert "fmi2ExitInitializationMode failed" in done.stderr
+
+
+# -- the FMI 3.0 FMUs' win64 binaries (auv_cosim.builder.fmi3): the fmi3 functions only, the Linux numbers ------
+FMI3_HOST_SOURCE = Path(__file__).resolve().parent / "c_host" / "fmi3_host.c"  # LoadLibrary where _WIN32
+FMI3_HEADERS = Path(__file__).resolve().parent.parent / "auv_cosim" / "fmi" / "c"
+FMI3_FMUS = ("StaSmc", "OceanCurrent", "NpsAuv")  # arithmetic only, the Gauss-Markov draws, the 6-DOF vehicle
+FMI3_STEPS = 300
+
+
+@pytest.fixture(scope="module")
+def fmi3_windows_host(tmp_path_factory):
+    host = tmp_path_factory.mktemp("win64_fmi3_host") / "fmi3_host.exe"
+    subprocess.run([win64_compiler(), "-std=c99", "-O2", "-I", str(FMI3_HEADERS), "-o", str(host),
+                    str(FMI3_HOST_SOURCE)], check=True, capture_output=True, text=True)
+    return host
+
+
+def _exports(dll):
+    listed = subprocess.run([WIN64_COMPILER.replace("gcc", "objdump"), "-p", str(dll)], capture_output=True,
+                            text=True, check=True).stdout
+    table = listed.split("[Ordinal/Name Pointer] Table", 1)[1]
+    return {match.group(1) for match in re.finditer(r"^\s*\[\s*\d+\]\s+(\w+)\s*$", table, re.MULTILINE)}
+
+
+def test_the_fmi3_dll_exports_the_fmi3_functions_only(fmi3_fmu_dir, tmp_path):
+    with zipfile.ZipFile(fmi3_fmu_dir / "StaSmc.fmu") as archive:
+        archive.extractall(tmp_path)
+    linux = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / "binaries/x86_64-linux/StaSmc.so")],
+                           capture_output=True, text=True, check=True).stdout
+    fmi3 = {line.split()[-1] for line in linux.splitlines() if line.split()[-1].startswith("fmi3")}
+    assert len(fmi3) == 75 and _exports(tmp_path / "binaries/x86_64-windows/StaSmc.dll") == fmi3
+
+
+@pytest.mark.parametrize("fmu", FMI3_FMUS)
+def test_the_fmi3_fmus_win64_binary_gives_the_fmi2_native_fmus_numbers(fmi3_fmu_dir, native, fmi3_windows_host,
+                                                                      windows, fmu, tmp_path):
+    """tests/c_host/fmi3_host.c compiled with mingw-w64, under wine, with recorded inputs: the FMI 2.0 native FMU's
+    Linux numbers, bit for bit unless the model is one whose win64 numbers differ in the last bits."""
+    _, environment = windows
+    path = fmi3_fmu_dir / f"{fmu}.fmu"
+    with zipfile.ZipFile(path) as archive:
+        archive.extractall(tmp_path / "fmu")
+    md = read_model_description(str(path))
+    inputs = [str(v.valueReference) for v in md.modelVariables if v.causality == "input"]
+    outputs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"]
+    rows = recorded_inputs(len(inputs), FMI3_STEPS, seed=5, scale=0.3) if inputs else [[]] * FMI3_STEPS
+    input_file = tmp_path / "inputs.txt"
+    input_file.write_text("".join(" ".join(repr(v) for v in [n * H, *row]) + "\n" for n, row in enumerate(rows)))
+    command = [WINE, str(fmi3_windows_host), "-d", str(tmp_path / "fmu"), "-m", fmu, "-g", md.guid, "-h", repr(H),
+               "-f", str(input_file), "-o", ",".join(outputs)] + (["-i", ",".join(inputs)] if inputs else [])
+    done = subprocess.run(command, capture_output=True, text=True, env=environment, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    windows_rows = [[float(v) for v in line.split()[1:]] for line in done.stdout.splitlines() if line.strip()]
+    linux_rows = run(native / f"{fmu}.fmu", (), rows, H)
+    assert len(windows_rows) == len(linux_rows) == FMI3_STEPS + 1
+    pairs = [(a, b) for windows_row, linux_row in zip(windows_rows, linux_rows) for a, b in zip(windows_row, linux_row)]
+    assert len(pairs) == len(linux_rows) * len(outputs)
+    assert max(abs(a - b) / max(1.0, abs(b)) for a, b in pairs) <= 1e-12, fmu
+    if fmu not in TRANSCENDENTAL:
+        assert [struct.pack("d", a) for a, _ in pairs] == [struct.pack("d", b) for _, b in pairs], fmu

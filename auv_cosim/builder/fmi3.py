@@ -13,12 +13,15 @@ The FMU ships ``binaries/x86_64-linux/<id>.so``, compiled with the native FMUs' 
 script ``fmi3_exports.map`` (only the fmi3 functions are exported), ``sources/`` with
 ``buildDescription.xml`` (a binary built from it by another tool, fmpy.build for one, exports the FMI 2.0
 layer's functions too, which no FMI 3.0 importer looks for), and the licences of the project and of the
-FMI 2.0 and 3.0 headers. Linux only: mingw-w64's dllexport of the FMI 2.0 functions has no version script.
+FMI 2.0 and 3.0 headers; and ``binaries/x86_64-windows/<id>.dll`` where mingw-w64 is installed (the native FMUs'
+win64 flags; mingw-w64 exports what the FMI 2.0 headers' dllexport names, so every object but the FMI 3.0 layer's
+loses its export directives, the ``.drectve`` section, and the DLL exports the fmi3 functions only).
 Beside the FMUs, build_fmi3 writes each system's FMI 3.0 variant (<system>.ssp, the native archive with the FMI
 3.0 FMUs inside), which our master runs (auv_cosim.master.fmi3_slave).
 """
 import hashlib
 import shutil
+import subprocess
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
@@ -34,6 +37,8 @@ from auv_cosim.fmi.slave import ModelSlave
 
 FMI3_FILES = ("fmi3_layer.c", "fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h", "fmi3_exports.map")
 PLATFORM = "x86_64-linux"  # FMI 3.0's platform tuple of binaries/
+WINDOWS = "x86_64-windows"  # ... of the win64 binary
+WIN64_OBJCOPY = "x86_64-w64-mingw32-objcopy"  # mingw-w64's binutils, beside its gcc
 GENERATION_TOOL = "auv-cosim native FMI 3.0 (C99)"
 TOKEN_NAMESPACE = uuid.UUID("6b0f3e1c-2d4a-5e8b-9c71-0a3f5d2e7b14")  # instantiation tokens: uuid5 of the files
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
@@ -175,17 +180,47 @@ def write_sources(fmu, folder):
     return token
 
 
-def build_fmi3_fmu(fmu, destination):
-    """Build destination/<fmu>.fmu, the FMI 3.0 co-simulation FMU of a component with a native model."""
+def _run(command, what):
+    result = subprocess.run([str(part) for part in command], capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"{what} failed: {result.stderr.strip()}")
+
+
+def compile_win64(sources, output):
+    """The win64 DLL of the FMU's sources, exporting the fmi3 functions only: each .c compiled with the native
+    FMUs' win64 flags, the export directives (.drectve) of every object but fmi3_layer's removed, then linked."""
+    cc, objcopy = native.win64_compiler(), shutil.which(WIN64_OBJCOPY)
+    if cc is None or objcopy is None:
+        raise BuildError(f"{Path(output).name}: no {native.WIN64_COMPILER} and {WIN64_OBJCOPY} for the win64 binary "
+                         "(apt-get install gcc-mingw-w64-x86-64)")
+    objects = []
+    for source in sorted(Path(sources).glob("*.c")):
+        obj = Path(output).parent / f"{source.stem}.win64.o"
+        _run([cc, *native.WIN64_COMPILE_FLAGS, "-I", sources, "-c", "-o", obj, source], f"compiling {source.name}")
+        if source.name != "fmi3_layer.c":
+            _run([objcopy, "--remove-section", ".drectve", obj], f"{WIN64_OBJCOPY} {obj.name}")
+        objects.append(obj)
+    _run([cc, *native.WIN64_FLAGS, "-o", output, *objects, *native.WIN64_LINK_FLAGS], f"linking {Path(output).name}")
+    return Path(output)
+
+
+def build_fmi3_fmu(fmu, destination, win64=None):
+    """Build destination/<fmu>.fmu, the FMI 3.0 co-simulation FMU of a component with a native model; with win64
+    (default: when mingw-w64 is installed) also its binaries/x86_64-windows/<fmu>.dll."""
+    if win64 is None:
+        win64 = native.win64_compiler() is not None and shutil.which(WIN64_OBJCOPY) is not None
     with tempfile.TemporaryDirectory(prefix="auvcosim_fmi3_") as temp:
         sources = Path(temp) / "sources"
         token = write_sources(fmu, sources)
         link_flags = (*native.LINK_FLAGS, f"-Wl,--version-script={sources / 'fmi3_exports.map'}")
         binary = native.compile_binary(sources, Path(temp) / f"{fmu}.so", link_flags=link_flags)
+        dll = compile_win64(sources, Path(temp) / f"{fmu}.dll") if win64 else None
         path = Path(destination) / f"{fmu}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
             archive.writestr("modelDescription.xml", model_description(registry.fmu(fmu), token))
             archive.write(binary, f"binaries/{PLATFORM}/{fmu}.so")
+            if dll is not None:
+                archive.write(dll, f"binaries/{WINDOWS}/{fmu}.dll")
             for file in sorted(sources.iterdir()):
                 archive.write(file, f"sources/{file.name}")
             for name, text in licence_entries(pythonfmu=False, fmi3=True).items():
@@ -193,14 +228,15 @@ def build_fmi3_fmu(fmu, destination):
     return path
 
 
-def build_fmi3(destination="fmus/fmi3", names=None, systems_from=None):
+def build_fmi3(destination="fmus/fmi3", names=None, systems_from=None, win64=None):
     """The FMI 3.0 FMU of every component with a native model (or of names) into destination and, with
     systems_from (a folder of .ssp archives, e.g. fmus/native), the FMI 3.0 variant of each of its systems
     whose FMUs all exist here: the same archive with each resources/<FMU>.fmu replaced by the FMI 3.0 one.
-    Returns the paths written (FMUs, then archives)."""
+    win64: also the Windows binaries (default: when mingw-w64 is installed). Returns the paths written (FMUs, then
+    archives)."""
     destination = Path(destination)
     destination.mkdir(parents=True, exist_ok=True)
-    written = [build_fmi3_fmu(name, destination) for name in names or native.native_fmus()]
+    written = [build_fmi3_fmu(name, destination, win64) for name in names or native.native_fmus()]
     return written + (write_fmi3_archives(destination, systems_from) if systems_from else [])
 
 

@@ -49,7 +49,9 @@ INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.MULTILINE)
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden")
 LINK_FLAGS = ("-Wl,--no-undefined", "-lm")
 WIN64_COMPILER = "x86_64-w64-mingw32-gcc"  # mingw-w64 (Debian: gcc-mingw-w64-x86-64)
-WIN64_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-shared", "-static-libgcc")
+WIN64_COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")  # of an object (-c)
+WIN64_SHARED = ("-shared", "-static-libgcc", "-s")  # a DLL needing KERNEL32.dll and msvcrt.dll only, stripped
+WIN64_FLAGS = (*WIN64_COMPILE_FLAGS, *WIN64_SHARED)
 WIN64_LINK_FLAGS = ("-lm",)
 GENERATION_TOOL = "auv-cosim native (C99)"
 GUID_NAMESPACE = uuid.UUID("3f1c2a52-7b0e-5d7e-9a43-6f1d2b8c9e10")  # the native FMUs' GUIDs: uuid5 of their files

@@ -33,8 +33,8 @@ from pathlib import Path, PurePosixPath
 
 from auv_cosim.builder.fmus import BuildError
 from auv_cosim.builder.licenses import licence_entries
-from auv_cosim.builder.native import (WIN64_FLAGS, build_description, compiler, native_model_description,
-                                      win64_compiler)
+from auv_cosim.builder.native import (WIN64_COMPILE_FLAGS, WIN64_LINK_FLAGS, WIN64_SHARED, build_description, compiler,
+                                      native_model_description, win64_compiler)
 from auv_cosim.fmi import calling_sequence
 from auv_cosim.system_fmu.slave import CONFIG
 
@@ -52,9 +52,6 @@ SOURCES = {"auv_cosim.system_fmu": ("c/system_fmu.c", "c/system_table.h"),
 COMPILED = ("system_fmu.c", "values.c")  # the translation units besides the table (system_fmu.c includes master_loop.c)
 COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden")
 LINK_FLAGS = ("-shared", "-Wl,--no-undefined", "-Wl,--as-needed", "-ldl", "-lm")
-# the native FMUs' win64 flags (auv_cosim.builder.native) without -shared, which links (WIN64_LINK_FLAGS)
-WIN64_COMPILE_FLAGS = tuple(flag for flag in WIN64_FLAGS if flag not in ("-shared", "-static-libgcc"))
-WIN64_LINK_FLAGS = ("-shared", "-static-libgcc", "-lm")  # KERNEL32.dll and msvcrt.dll only
 CONFIG_RESOURCE = f"resources/{CONFIG}"  # the pythonfmu system FMU's table (auv_cosim.builder.system_fmus)
 TYPE_CODES = {"Real": "TYPE_REAL", "Integer": "TYPE_INTEGER", "Boolean": "TYPE_BOOLEAN", "String": "TYPE_STRING"}
 
@@ -155,7 +152,7 @@ def toolchains(win64=None):
         if win64_compiler() is None:
             raise BuildError("native system FMUs: no x86_64-w64-mingw32-gcc for the win64 binaries (apt-get install "
                              "gcc-mingw-w64-x86-64)")
-        chains[WIN64] = (win64_compiler(), WIN64_COMPILE_FLAGS, WIN64_LINK_FLAGS)
+        chains[WIN64] = (win64_compiler(), WIN64_COMPILE_FLAGS, (*WIN64_SHARED, *WIN64_LINK_FLAGS))  # native FMUs'
     return chains
 
 

@@ -1,7 +1,8 @@
 /*
  * fmi3_host: a minimal FMI 3.0 co-simulation importer in plain C (the FMI 3.0 twin of fmi2_host.c).
  *
- * It loads an extracted FMU's binaries/x86_64-linux/<identifier>.so with dlopen, instantiates it for
+ * It loads an extracted FMU's binaries/x86_64-linux/<identifier>.so with dlopen (compiled with mingw-w64 for
+ * wine or Windows: binaries/x86_64-windows/<identifier>.dll with LoadLibrary), instantiates it for
  * co-simulation (no event mode, no early return), sets start values in initialisation mode, initialises it,
  * and then, for every line of a recorded input file ("time v1 v2 ..."), sets the Float64 inputs, calls
  * fmi3DoStep(time, step) and prints "time+step o1 o2 ..." with %.17g. A first output line holds the
@@ -18,13 +19,33 @@
  * a one-line message naming the call; a usage error exits with 2.
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
+
+#ifdef _WIN32
+#include <windows.h>
+#define PLATFORM "x86_64-windows"
+#define SUFFIX ".dll"
+static void *open_library(const char *path) { return (void *)LoadLibraryA(path); }
+static void *library_symbol(void *library, const char *name) { return (void *)GetProcAddress((HMODULE)library, name); }
+static const char *load_error(void)
+{
+    static char text[64];
+    snprintf(text, sizeof text, "LoadLibrary error %lu", (unsigned long)GetLastError());
+    return text;
+}
+#else
+#include <dlfcn.h>
+#define PLATFORM "x86_64-linux"
+#define SUFFIX ".so"
+static void *open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *library_symbol(void *library, const char *name) { return dlsym(library, name); }
+static const char *load_error(void) { return dlerror(); }
+#endif
 
 #define MAX_PARAMETERS 256
 #define MAX_VARIABLES 256
@@ -163,7 +184,7 @@ static void set_parameter(const Api *api, fmi3Instance c, Parameter p)
 
 static void *symbol(void *library, const char *name)
 {
-    void *address = dlsym(library, name);
+    void *address = library_symbol(library, name);
     if (address == NULL) {
         fprintf(stderr, "fmi3_host: the FMU's library lacks %s\n", name);
         exit(1);
@@ -225,10 +246,10 @@ int main(int argc, char **argv)
     if (!(step > 0.0)) usage("the step -h must be positive");
 
     char path[4096];
-    snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", fmu_dir, identifier);
-    void *library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    snprintf(path, sizeof path, "%s/binaries/" PLATFORM "/%s" SUFFIX, fmu_dir, identifier);
+    void *library = open_library(path);
     if (library == NULL) {
-        fprintf(stderr, "fmi3_host: cannot load %s: %s\n", path, dlerror());
+        fprintf(stderr, "fmi3_host: cannot load %s: %s\n", path, load_error());
         return 1;
     }
     Api api;

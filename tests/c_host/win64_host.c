@@ -42,7 +42,10 @@ int main(int argc, char **argv)
 {
     int at = 1, initial = argc > 1 && strcmp(argv[1], "-0") == 0;
     at += initial;
-    if (argc < at + 7) { fprintf(stderr, "usage: win64_host [-0] DLL GUID URI STEP STEPS INPUTS N_IN VR... N_OUT VR...\n"); return 2; }
+    if (argc < at + 7) {
+        fprintf(stderr, "usage: win64_host [-0] DLL GUID URI STEP STEPS INPUTS N_IN VR... N_OUT VR...\n");
+        return 2;
+    }
     HMODULE library = LoadLibraryA(argv[at]);
     if (!library) { fprintf(stderr, "LoadLibrary failed: %lu\n", GetLastError()); return 1; }
     LOAD(fmi2Instantiate); LOAD(fmi2SetupExperiment); LOAD(fmi2EnterInitializationMode);
@@ -74,7 +77,10 @@ int main(int argc, char **argv)
         for (int i = 0; i < n_in; i++)
             if (fscanf(file, "%lf", &in_values[i]) != 1) return 1;
         if (n_in > 0) fmi2SetReal(c, in, (size_t)n_in, in_values);
-        if (fmi2DoStep(c, n * h, h, fmi2True) != fmi2OK) { fprintf(stderr, "fmi2DoStep failed at step %ld\n", n); return 1; }
+        if (fmi2DoStep(c, n * h, h, fmi2True) != fmi2OK) {
+            fprintf(stderr, "fmi2DoStep failed at step %ld\n", n);
+            return 1;
+        }
         print_outputs(fmi2GetReal, c, out, n_out);
     }
     fmi2Terminate(c);

@@ -485,7 +485,10 @@ static void *open_library(const char *path, char *error, size_t size)
     }
     return (void *)library;
 }
-static void *library_function(void *library, const char *name) { return (void *)GetProcAddress((HMODULE)library, name); }
+static void *library_function(void *library, const char *name)
+{
+    return (void *)GetProcAddress((HMODULE)library, name);
+}
 static void close_library(void *library) { FreeLibrary((HMODULE)library); }
 static void function_error(const char *name, char *error, size_t size)
 {
