@@ -36,3 +36,14 @@ def test_the_platforms_every_inner_fmu_has(tmp_path):
     assert inner_platforms([tmp_path / "a", tmp_path / "b"]) == {"linux64"}
     assert inner_platforms([tmp_path / "a"]) == {"linux64", "win64"}
     assert inner_platforms([tmp_path / "a", tmp_path / "c"]) == set()  # an FMU without binaries runs nowhere
+
+
+def test_the_native_system_fmu_builds_only_the_platforms_every_inner_fmu_has():
+    """auv_cosim.builder.native_system_fmus: an inner FMU without a win64 binary leaves the system FMU without one."""
+    from auv_cosim.builder.native_system_fmus import _inner_platforms
+
+    both = ["resources/fmus/fmu0/binaries/linux64/A.so", "resources/fmus/fmu0/binaries/win64/A.dll",
+            "resources/fmus/fmu0/modelDescription.xml"]
+    linux = ["resources/fmus/fmu1/binaries/linux64/B.so", "resources/fmus/fmu1/sources/model.c"]
+    assert _inner_platforms({"fmu0": both}) == {"linux64", "win64"}
+    assert _inner_platforms({"fmu0": both, "fmu1": linux}) == {"linux64"}
