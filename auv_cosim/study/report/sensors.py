@@ -576,7 +576,9 @@ def sensors_section(results):
              f"controllers, which read only the sensor: white noise of {fmt(math.degrees(HEADING_NOISE))} deg on the "
              f"heading and {fmt(DEPTH_NOISE * 100)} cm on the depth, every channel sampled and held at "
              f"{fmt(1 / SAMPLE_PERIOD)} Hz, the controllers stepped at {fmt(1 / SENSORS_CONTROLLER_STEP)} Hz with the "
-             f"-fins designs (no gain tuned). Every number is of the plant's TRUE states, over t >= {AFTER:g} s, "
+             "designs the one rule gives for what they measure (ssp/designs/sensors-*: the 20 Hz, the sensors' "
+             "latency and noise, the integral sliding surface for the SMCs; no gain tuned). Every number is of the "
+             f"plant's TRUE states, over t >= {AFTER:g} s, "
              f"{plan.stop_time:g} s runs at the systems' step; AuvSensors seeds {seeds}. The estimation ratio RMS(e - "
              "e_hat) / RMS(e) is the report's (over t >= 5 s, the lumped uncertainty the AuvPlant outputs; the 6-DOF "
              "NpsAuv has none, so '-'). These runs enter no verdict of the paper's sections above.", ""]
