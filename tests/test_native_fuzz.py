@@ -6,7 +6,7 @@ import pytest
 from auv_cosim.builder import native_fuzz
 from tests.native_support import native_folder
 
-SECONDS = 0.5  # of fuzzing per FMU, on top of its sanitised build (about 1.5 s of CPU)
+SECONDS = 1.5  # of fuzzing per FMU, on top of its sanitised build (about 1.5 s of CPU)
 
 
 @pytest.fixture(scope="module")
