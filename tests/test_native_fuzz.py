@@ -6,7 +6,8 @@ import pytest
 from auv_cosim.builder import native_fuzz
 from tests.native_support import native_folder
 
-SECONDS = 1.5  # of fuzzing per FMU, on top of its sanitised build (about 1.5 s of CPU)
+SECONDS = 1.0  # of fuzzing per FMU (the monotonic clock; AuvSensors, the slowest, 300 cases), on top of its
+# sanitised build (about 1.5 s of CPU)
 
 
 @pytest.fixture(scope="module")

@@ -374,6 +374,14 @@ static int try_case(fmi2Component c, const Blob *blob)
     return accepted;
 }
 
+/* Seconds of the monotonic clock: the fuzzing time to the nanosecond (time() would round it to whole seconds). */
+static double monotonic_seconds(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 4) {
@@ -390,9 +398,9 @@ int main(int argc, char **argv)
     make_seeds(argc - 4, argv + 4, 0);
     signal(SIGALRM, on_alarm);
     long cases = 0, accepted = 0;
-    time_t end = time(NULL) + (time_t)ceil(seconds);
+    double end = monotonic_seconds() + seconds;
     fmi2Component initialised = instance(1, argc - 4, argv + 4), fresh = instance(0, 0, NULL);
-    while (time(NULL) < end) {
+    while (monotonic_seconds() < end) {
         Blob blob = mutated(&seeds[below((size_t)seed_count)]);
         current_case = &blob;
         alarm(CASE_SECONDS);
