@@ -338,20 +338,6 @@ def _metric_rows(results):
     return sorted(rows, key=lambda r: (PAPER_AUV_CURRENTS.index(r[0]), r[1], r[3], r[2]))
 
 
-def _claim_lines(verdicts):
-    from auv_cosim.study.report.render import table_md
-
-    rows = [(claim.source, f"\"{claim.quote}\"", claim.rule, f"**{verdict}**") for claim, (_, verdict) in verdicts]
-    lines = [table_md(("source", "claim", "rule on the -fins systems", "verdict"), rows), ""]
-    for claim, (evaluated, verdict) in verdicts:
-        lines += [f"#### {claim.identifier}: {verdict}", ""]
-        for setting, checks, _, ok in evaluated:
-            lines.append(f"- `{setting.name}` ({setting.text}): {'passes' if ok else 'fails'}")
-            lines += [f"  - {'ok' if c.passed else 'FAIL'}: {c.text()}" for c in checks]
-        lines.append("")
-    return lines
-
-
 def headline(acceptance_summary, verdicts):
     """One line: how many runs meet the acceptance targets, and each re-asked claim's verdict."""
     passed, total, failures = acceptance_summary
@@ -362,7 +348,7 @@ def headline(acceptance_summary, verdicts):
 
 def fins_section(results):
     """The markdown lines of the section "On a vehicle with real fins"."""
-    from auv_cosim.study.report.render import table_md
+    from auv_cosim.study.report.render import claim_lines, table_md
 
     mode = results.mode
     currents, stop = PLAN[mode.name]
@@ -404,7 +390,7 @@ def fins_section(results):
               "### The paper's claims on real fins", "",
               "The report's rules (section Rules) on the -fins runs, under both uncertainty forms; LQI enters none "
               "(the rules compare the paper's three).", ""]
-    lines += _claim_lines(verdicts)
+    lines += claim_lines(verdicts, "-fins")
     lines += ["Reading the estimation checks: the rule caps the observers' bandwidth with the fins (UDE 1/tau = "
               "4 w_s, w_s the sliding bandwidth that keeps 55 deg of phase margin with the fin lag), not far above "
               "the fast currents' frequencies; and an observer estimates what it sees, which includes the "

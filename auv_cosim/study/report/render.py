@@ -62,6 +62,21 @@ def table_md(header, rows):
     return "\n".join(lines)
 
 
+def claim_lines(verdicts, systems, count_checks=False):
+    """The markdown of a section's claims: a table of [(claim, (evaluated, verdict))] on the systems named (e.g.
+    "-fins"), then each claim's settings and checks; count_checks: each setting says how many of its checks pass."""
+    rows = [(claim.source, f"\"{claim.quote}\"", claim.rule, f"**{verdict}**") for claim, (_, verdict) in verdicts]
+    lines = [table_md(("source", "claim", f"rule on the {systems} systems", "verdict"), rows), ""]
+    for claim, (evaluated, verdict) in verdicts:
+        lines += [f"#### {claim.identifier}: {verdict}", ""]
+        for setting, checks, _, ok in evaluated:
+            counted = f" ({sum(c.passed for c in checks)} of {len(checks)} checks)" if count_checks else ""
+            lines.append(f"- `{setting.name}` ({setting.text}): {'passes' if ok else 'fails'}{counted}")
+            lines += [f"  - {'ok' if c.passed else 'FAIL'}: {c.text()}" for c in checks]
+        lines.append("")
+    return lines
+
+
 def cell(results, run, scope, metric):
     """A metric as a table cell: '-' if the run was not simulated, 'diverged' if it failed, yes/no for a flag."""
     if not results.has(run):

@@ -543,26 +543,10 @@ def _table_rows(results):
     return rows
 
 
-def _claim_lines(verdicts):
-    from auv_cosim.study.report.render import table_md
-
-    rows = [(claim.source, f"\"{claim.quote}\"", claim.rule, f"**{verdict}**") for claim, (_, verdict) in verdicts]
-    lines = [table_md(("source", "claim", "rule on the -sensors systems", "verdict"), rows), ""]
-    for claim, (evaluated, verdict) in verdicts:
-        lines += [f"#### {claim.identifier}: {verdict}", ""]
-        for setting, checks, _, ok in evaluated:
-            passed = sum(c.passed for c in checks)
-            lines.append(f"- `{setting.name}` ({setting.text}): {'passes' if ok else 'fails'} ({passed} of "
-                         f"{len(checks)} checks)")
-            lines += [f"  - {'ok' if c.passed else 'FAIL'}: {c.text()}" for c in checks]
-        lines.append("")
-    return lines
-
-
 def sensors_section(results):
     """The markdown lines of the section "With real sensors at 20 Hz"."""
     from auv_cosim.plant_fmu.auv_sensors.model import DEPTH_NOISE, HEADING_NOISE, SAMPLE_PERIOD
-    from auv_cosim.study.report.render import table_md
+    from auv_cosim.study.report.render import claim_lines, table_md
 
     plan, mode = results.plan, results.mode
     verdicts = sensors_verdicts(results)
@@ -596,7 +580,7 @@ def sensors_section(results):
               "### The paper's claims on sensors", "",
               f"Issue 22's targets as the report's rules, under every seed ({seeds}): a claim holds when every check "
               "passes under every seed. Every check names the noise-free twin's number beside it.", ""]
-    lines += _claim_lines(verdicts)
+    lines += claim_lines(verdicts, "-sensors", count_checks=True)
     if figure_runs(plan):
         lines += [f"![sensors]({FOLDER}/sensors-{FIGURE_SYSTEM}.png)", ""]
     failed = [(run, o["status"]) for run, o in results.outcomes.items() if o["status"] != "ok"]
