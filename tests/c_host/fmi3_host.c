@@ -50,11 +50,7 @@ static const char *load_error(void) { return dlerror(); }
 #define MAX_PARAMETERS 256
 #define MAX_VARIABLES 256
 
-typedef struct {
-    char type;
-    fmi3ValueReference vr;
-    const char *value;
-} Parameter;
+typedef fmi3ValueReference HostValueReference;
 
 static const char *status_name(fmi3Status status)
 {
@@ -90,64 +86,7 @@ static void check(fmi3Status status, const char *call)
     }
 }
 
-static double parse_double(const char *text, const char *what)
-{
-    char *end;
-    errno = 0;
-    double value = strtod(text, &end);
-    if (errno != 0 || end == text || *end != '\0') {
-        char message[512];
-        snprintf(message, sizeof message, "%s: %s is not a number", what, text);
-        usage(message);
-    }
-    return value;
-}
-
-static fmi3ValueReference parse_vr(const char *text, size_t length)
-{
-    char buffer[32];
-    if (length == 0 || length >= sizeof buffer) usage("bad value reference");
-    memcpy(buffer, text, length);
-    buffer[length] = '\0';
-    char *end;
-    unsigned long value = strtoul(buffer, &end, 10);
-    if (*end != '\0') {
-        char message[128];
-        snprintf(message, sizeof message, "value reference %s is not an unsigned integer", buffer);
-        usage(message);
-    }
-    return (fmi3ValueReference)value;
-}
-
-static size_t parse_vr_list(const char *text, fmi3ValueReference *vrs)
-{
-    size_t count = 0;
-    const char *start = text;
-    while (*start) {
-        const char *comma = strchr(start, ',');
-        size_t length = comma ? (size_t)(comma - start) : strlen(start);
-        if (count == MAX_VARIABLES) usage("too many variables");
-        vrs[count++] = parse_vr(start, length);
-        if (!comma) break;
-        start = comma + 1;
-    }
-    return count;
-}
-
-static Parameter parse_parameter(const char *text)
-{
-    Parameter p;
-    const char *equals = strchr(text, '=');
-    if (strlen(text) < 4 || text[1] != ':' || equals == NULL || strchr("ribs", text[0]) == NULL) {
-        char message[512];
-        snprintf(message, sizeof message, "parameter %s is not TYPE:VR=VALUE with TYPE r, i, b or s", text);
-        usage(message);
-    }
-    p.type = text[0];
-    p.vr = parse_vr(text + 2, (size_t)(equals - text - 2));
-    p.value = equals + 1;
-    return p;
-}
+#include "host_arguments.h"
 
 typedef struct {
     fmi3InstantiateCoSimulationTYPE *instantiate;
@@ -190,13 +129,6 @@ static void *symbol(void *library, const char *name)
         exit(1);
     }
     return address;
-}
-
-static void print_outputs(double time, const fmi3Float64 *values, size_t count)
-{
-    printf("%.17g", time);
-    for (size_t k = 0; k < count; ++k) printf(" %.17g", values[k]);
-    putchar('\n');
 }
 
 int main(int argc, char **argv)
