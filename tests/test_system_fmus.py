@@ -115,25 +115,25 @@ def test_a_bound_parameter_changes_the_run_as_the_master_does(fmu_dir, system_fm
 
 
 def _validation_problems(paths):
-    """{path: fmpy's validate_fmu problems} of paths, each name's grammar checked once: validate_fmu in full on
-    the fewest FMUs that hold every variable name of them all (greedily), the others with everything but that
-    check (its Earley parser takes most of validate_fmu's time, and a name's validity depends on the name alone)."""
-    names = {path: {v.name for v in fmpy.read_model_description(str(path)).modelVariables} for path in paths}
-    missing, full = set().union(*names.values()), []
-    while missing:
-        best = max(paths, key=lambda path: len(names[path] & missing))
-        full.append(best)
-        missing -= names[best]
-    problems = {path: validate_fmu(str(path)) for path in full}
-    for path in set(paths) - set(full):
+    """{path: fmpy's validate_fmu problems} of paths, each name's grammar checked once: every check but that one on
+    each FMU, and validate_fmu in full on the fewest FMUs that hold every variable name of them all (greedily; its
+    Earley parser takes most of validate_fmu's time, and a name's validity depends on the name alone)."""
+    problems, names = {}, {}
+    for path in paths:
+        with zipfile.ZipFile(path) as archive:
+            entries = [info.orig_filename for info in archive.infolist()]
+        problems[path] = [f"{entry}: a backslash in the path" for entry in entries if "\\" in entry]
         try:
-            fmpy.read_model_description(str(path), validate=True, validate_variable_names=False,
-                                        validate_model_structure=True)
-            with zipfile.ZipFile(path) as archive:
-                entries = [info.orig_filename for info in archive.infolist()]
-            problems[path] = [f"{entry}: a backslash in the path" for entry in entries if "\\" in entry]
+            md = fmpy.read_model_description(str(path), validate=True, validate_variable_names=False,
+                                             validate_model_structure=True)
+            names[path] = {v.name for v in md.modelVariables}
         except ValidationError as error:
-            problems[path] = error.problems
+            problems[path] += error.problems
+    missing = set().union(*names.values())
+    while missing:
+        best = max(names, key=lambda path: len(names[path] & missing))
+        problems[best] = validate_fmu(str(best))
+        missing -= names[best]
     return {path: found for path, found in problems.items() if found}
 
 

@@ -171,8 +171,7 @@ def reduce_nonlinear_run(run, table):
 
 def run_nonlinear(mode, fmus_dir, jobs, engine=None):
     """Every run of the section on the engine given, else on jobs local Dask workers
-    (auv_cosim.study.report.fins.run_on_engine), at the
-    systems' own step: {NonlinearRun: outcome}, in plan order."""
+    (auv_cosim.study.report.fins.run_on_engine), at the systems' own step: {NonlinearRun: outcome}, in plan order."""
     from auv_cosim.study.report.fins import run_on_engine
     from auv_cosim.study.sweep import Job
 
