@@ -32,6 +32,7 @@ from auv_cosim import registry
 from auv_cosim.builder import native
 from auv_cosim.builder.fmus import BASE_UNITS, BuildError
 from auv_cosim.builder.licenses import licence_entries
+from auv_cosim.builder.objects import Objects
 from auv_cosim.fmi import calling_sequence
 from auv_cosim.fmi.slave import ModelSlave
 
@@ -204,16 +205,17 @@ def compile_win64(sources, output):
     return Path(output)
 
 
-def build_fmi3_fmu(fmu, destination, win64=None):
+def build_fmi3_fmu(fmu, destination, win64=None, objects=None):
     """Build destination/<fmu>.fmu, the FMI 3.0 co-simulation FMU of a component with a native model; with win64
-    (default: when mingw-w64 is installed) also its binaries/x86_64-windows/<fmu>.dll."""
+    (default: when mingw-w64 is installed) also its binaries/x86_64-windows/<fmu>.dll; objects: the build's
+    Objects (auv_cosim.builder.objects)."""
     if win64 is None:
         win64 = native.win64_compiler() is not None and shutil.which(WIN64_OBJCOPY) is not None
     with tempfile.TemporaryDirectory(prefix="auvcosim_fmi3_") as temp:
         sources = Path(temp) / "sources"
         token = write_sources(fmu, sources)
         link_flags = (*native.LINK_FLAGS, f"-Wl,--version-script={sources / 'fmi3_exports.map'}")
-        binary = native.compile_binary(sources, Path(temp) / f"{fmu}.so", link_flags=link_flags)
+        binary = native.compile_binary(sources, Path(temp) / f"{fmu}.so", objects, link_flags=link_flags)
         dll = compile_win64(sources, Path(temp) / f"{fmu}.dll") if win64 else None
         path = Path(destination) / f"{fmu}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
@@ -236,7 +238,9 @@ def build_fmi3(destination="fmus/fmi3", names=None, systems_from=None, win64=Non
     archives)."""
     destination = Path(destination)
     destination.mkdir(parents=True, exist_ok=True)
-    written = [build_fmi3_fmu(name, destination, win64) for name in names or native.native_fmus()]
+    with tempfile.TemporaryDirectory(prefix="auvcosim_objects_") as folder:
+        objects = Objects(folder)
+        written = [build_fmi3_fmu(name, destination, win64, objects) for name in names or native.native_fmus()]
     return written + (write_fmi3_archives(destination, systems_from) if systems_from else [])
 
 

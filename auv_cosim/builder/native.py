@@ -25,7 +25,6 @@ import importlib.util
 import json
 import re
 import shutil
-import subprocess
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
@@ -36,6 +35,7 @@ from auv_cosim import registry
 from auv_cosim.builder import c_data
 from auv_cosim.builder.fmus import BuildError, build_all
 from auv_cosim.builder.licenses import licence_entries
+from auv_cosim.builder.objects import INCLUDE, Objects, link_binary
 from auv_cosim.fmi import calling_sequence, checks
 
 LAYER = "auv_cosim.fmi"  # the FMI 2.0 layer in C, in its c/ folder, beside the Python layer
@@ -45,9 +45,8 @@ LAYER_FILES = ("fmi2_layer.c", "values.c", "fmu_state.c", "layer.h", "model.h", 
 # vehicle; a found x.h brings its x.c beside it. The generated headers are written by the build.
 SHARED_PACKAGES = ("auv_cosim.plant_fmu.common", "auv_cosim.controller_fmu.common", "auv_cosim.vehicle")
 GENERATED_HEADERS = frozenset({"fmu_variables.h", "fmi2_calling_sequence.h"} | set(c_data.GENERATORS))
-INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.MULTILINE)
-COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden")
-LINK_FLAGS = ("-Wl,--no-undefined", "-lm")
+COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden")  # of an object (-c)
+LINK_FLAGS = ("-shared", "-Wl,--no-undefined", "-lm")
 WIN64_COMPILER = "x86_64-w64-mingw32-gcc"  # mingw-w64 (Debian: gcc-mingw-w64-x86-64)
 WIN64_COMPILE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")  # of an object (-c)
 WIN64_SHARED = ("-shared", "-static-libgcc", "-s")  # a DLL needing KERNEL32.dll and msvcrt.dll only, stripped
@@ -246,14 +245,14 @@ def build_description(fmu, c_files):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def compile_binary(sources, output, cc=None, flags=COMPILE_FLAGS, link_flags=LINK_FLAGS):
-    """Compile every .c file of the folder sources into the shared library output; returns output."""
-    c_files = sorted(str(path) for path in Path(sources).glob("*.c"))
-    command = [cc or compiler(), *flags, "-I", str(sources), "-o", str(output), *c_files, *link_flags]
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise BuildError(f"compiling {Path(output).name} failed: {result.stderr.strip()}")
-    return Path(output)
+def compile_binary(sources, output, objects=None, win64=False, link_flags=None):
+    """Compile every .c file of the folder sources into the shared library output (linux64, or win64 with
+    mingw-w64), each file through objects (auv_cosim.builder.objects: the files the build's FMUs share compiled
+    once); link_flags: instead of the platform's; returns output."""
+    if win64:
+        return link_binary(sources, output, win64_compiler(), WIN64_COMPILE_FLAGS,
+                           link_flags or (*WIN64_SHARED, *WIN64_LINK_FLAGS), objects)
+    return link_binary(sources, output, compiler(), COMPILE_FLAGS, link_flags or LINK_FLAGS, objects)
 
 
 def write_sources(fmu, folder, model_description):
@@ -282,9 +281,9 @@ def win64_compiler():
     return shutil.which(WIN64_COMPILER)
 
 
-def build_native_fmu(fmu, destination, python_fmu, win64=None):
+def build_native_fmu(fmu, destination, python_fmu, win64=None, objects=None):
     """Build destination/<fmu>.fmu from the model description of the pythonfmu FMU at python_fmu; with win64
-    (default: when mingw-w64 is installed) also its binaries/win64/<fmu>.dll."""
+    (default: when mingw-w64 is installed) also its binaries/win64/<fmu>.dll; objects: the build's Objects."""
     if win64 is None:
         win64 = win64_compiler() is not None
     with zipfile.ZipFile(python_fmu) as archive:
@@ -292,12 +291,12 @@ def build_native_fmu(fmu, destination, python_fmu, win64=None):
     with tempfile.TemporaryDirectory(prefix="auvcosim_native_") as temp:
         sources = Path(temp) / "sources"
         guid, c_files = write_sources(fmu, sources, model_description)
-        binary = compile_binary(sources, Path(temp) / f"{fmu}.so")
+        binary = compile_binary(sources, Path(temp) / f"{fmu}.so", objects)
         if win64:
             if win64_compiler() is None:
                 raise BuildError(f"native FMU {fmu}: no {WIN64_COMPILER} for the win64 binary (apt-get install "
                                  "gcc-mingw-w64-x86-64)")
-            dll = compile_binary(sources, Path(temp) / f"{fmu}.dll", win64_compiler(), WIN64_FLAGS, WIN64_LINK_FLAGS)
+            dll = compile_binary(sources, Path(temp) / f"{fmu}.dll", objects, win64=True)
         path = Path(destination) / f"{fmu}.fmu"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
             archive.writestr("modelDescription.xml", native_model_description(model_description, guid, c_files))
@@ -342,7 +341,9 @@ def build_native(destination="fmus/native", python_fmus="fmus", win64=None):
     missing = [name for name in names if not (python_fmus / f"{name}.fmu").is_file()]
     if missing:
         build_all(python_fmus, missing)
-    written = [build_native_fmu(name, destination, python_fmus / f"{name}.fmu", win64) for name in names]
+    with tempfile.TemporaryDirectory(prefix="auvcosim_objects_") as folder:
+        objects = Objects(folder)
+        written = [build_native_fmu(name, destination, python_fmus / f"{name}.fmu", win64, objects) for name in names]
     for ssp in sorted(python_fmus.glob("*.ssp")):
         if _fmus_of_archive(ssp) <= set(names):
             written.append(write_native_archive(ssp, destination, destination))

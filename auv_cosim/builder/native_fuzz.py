@@ -22,6 +22,7 @@ import zipfile
 from pathlib import Path
 
 from auv_cosim.builder.native import LAYER, compiler, native_fmus, package_folder
+from auv_cosim.builder.objects import Objects, link_binary
 
 SANITIZER_FLAGS = ("-std=c99", "-O0", "-g", "-ffp-contract=off", "-fsanitize=address,undefined,float-cast-overflow",
                    "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
@@ -68,8 +69,9 @@ def sanitizer_problem(cc=None):
         return None if ran.returncode == 0 else f"a sanitised program does not run here: {ran.stderr.strip()[:200]}"
 
 
-def build_fuzzer(native_fmu, output, cc=None):
-    """The fuzz target of one native FMU (its file), compiled from the FMU's own sources/ and fuzz_state.c."""
+def build_fuzzer(native_fmu, output, cc=None, objects=None):
+    """The fuzz target of one native FMU (its file), compiled from the FMU's own sources/ and fuzz_state.c, each
+    file through objects (auv_cosim.builder.objects: the layer the FMUs share compiled once)."""
     output = Path(output)
     sources = output.parent / f"{output.name}-sources"
     shutil.rmtree(sources, ignore_errors=True)
@@ -78,11 +80,8 @@ def build_fuzzer(native_fmu, output, cc=None):
             if name.startswith("sources/") and not name.endswith("/"):
                 (sources / Path(name).name).parent.mkdir(parents=True, exist_ok=True)
                 (sources / Path(name).name).write_bytes(archive.read(name))
-    c_files = sorted(str(path) for path in sources.glob("*.c"))
-    command = [cc or compiler(), *SANITIZER_FLAGS, "-I", str(sources), "-o", str(output), *c_files,
-               str(fuzz_dir() / "fuzz_state.c"), "-lm"]
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return output
+    return link_binary(sources, output, cc or compiler(), SANITIZER_FLAGS, (*SANITIZER_FLAGS, "-lm"), objects,
+                       extra=(fuzz_dir() / "fuzz_state.c",))
 
 
 def corpus_dir(fmu):
@@ -114,8 +113,9 @@ def main(argv=None):
         return 2
     failed = 0
     with tempfile.TemporaryDirectory() as folder:
+        objects = Objects(Path(folder) / "objects")
         for fmu in args.fmus or native_fmus():
-            program = build_fuzzer(Path(args.native) / f"{fmu}.fmu", Path(folder) / fmu)
+            program = build_fuzzer(Path(args.native) / f"{fmu}.fmu", Path(folder) / fmu, objects=objects)
             for number, parameters in enumerate(FUZZ_PARAMETERS[fmu]):
                 if args.write_corpus:
                     corpus_dir(fmu).mkdir(parents=True, exist_ok=True)
