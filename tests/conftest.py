@@ -1,8 +1,6 @@
 """Shared fixtures: every kind of artifact (the FMUs and system archives, the native FMUs and systems, the system
 FMUs) is built once per test session, for all its pytest-xdist workers (tests/shared_builds.py), and every
 temporary file of the session lands in the session's own base temporary folder."""
-import os
-import sys
 import tempfile
 
 import pytest
@@ -27,21 +25,8 @@ def session_temporary_folder(tmp_path_factory):
     patch = pytest.MonkeyPatch()
     patch.setenv("TMPDIR", str(folder))
     patch.setattr(tempfile, "tempdir", str(folder))
-    _share_bytecode(patch, session_folder(tmp_path_factory))
     yield folder
     patch.undo()
-
-
-def _share_bytecode(patch, session):
-    """Where Python writes no bytecode (PYTHONDONTWRITEBYTECODE, as on some CI machines), every Python program
-    the tests start (hundreds: the command line, the FMU hosts, Dask's workers, the probes) would compile every
-    module of the project anew. Their bytecode goes instead into the session's folder (PYTHONPYCACHEPREFIX),
-    shared by all of them and removed with it: nothing is written beside the sources. Where Python writes
-    bytecode as usual, nothing changes."""
-    if not (sys.flags.dont_write_bytecode or os.environ.get("PYTHONDONTWRITEBYTECODE")):
-        return
-    patch.delenv("PYTHONDONTWRITEBYTECODE", raising=False)
-    patch.setenv("PYTHONPYCACHEPREFIX", str(session / "pycache"))
 
 
 def _build_fmus_and_archives(folder):
