@@ -79,8 +79,8 @@ class Fmi2Terms:
 class Fmi3Slave(Slave):
     """One FMI 3.0 co-simulation component of a run."""
 
-    def model_description(self, unzip_dir):
-        return fmi_versions.in_fmi2_terms(read_model_description(str(unzip_dir), validate=False))
+    def checked_description(self, md):
+        return fmi_versions.in_fmi2_terms(md)
 
     def instantiate(self, callbacks):
         library = _calls_library()
@@ -110,7 +110,8 @@ class Fmi3Slave(Slave):
         return record
 
 
-def slave_for(component, unzip_dir, log):
-    """The Slave of a component: an Fmi3Slave for an FMI 3.0 FMU, else a Slave (which refuses all but FMI 2.0)."""
-    version = read_model_description(str(unzip_dir), validate=False).fmiVersion
-    return (Fmi3Slave if version.startswith("3.") else Slave)(component, unzip_dir, log)
+def slave_for(component, unzip_dir, log, md=None):
+    """The Slave of a component: an Fmi3Slave for an FMI 3.0 FMU, else a Slave (which refuses all but FMI 2.0);
+    md: the FMU's ModelDescription (default: read from unzip_dir)."""
+    md = read_model_description(str(unzip_dir), validate=False) if md is None else md
+    return (Fmi3Slave if md.fmiVersion.startswith("3.") else Slave)(component, unzip_dir, log, md)

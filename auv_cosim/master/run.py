@@ -77,6 +77,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from fmpy import read_model_description
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
 from auv_cosim.master.plan import OutputGrid, Plan, column_name, grid, outputs_wanted, step_factors
@@ -234,8 +235,11 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
 
 
 def load_slaves(structure, unzipped, log):
-    """The components as Slaves of their extracted FMUs (not instantiated), every connector and binding checked."""
-    slaves = [slave_for(component, unzipped[component.source], log) for component in structure.components]
+    """The components as Slaves of their extracted FMUs (not instantiated), every connector and binding checked;
+    each FMU's modelDescription.xml read once for all its components."""
+    descriptions = {source: read_model_description(str(folder), validate=False) for source, folder in unzipped.items()}
+    slaves = [slave_for(component, unzipped[component.source], log, descriptions[component.source])
+              for component in structure.components]
     fed = {(c.end_element, c.end_connector): f"{c.start_element}.{c.start_connector}" for c in structure.connections}
     for slave in slaves:
         slave.siblings = [other for other in slaves if other.source == slave.source]

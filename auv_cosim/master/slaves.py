@@ -111,12 +111,14 @@ class Log:
 class Slave:
     """One component: its FMU instance, variables and raw FMI entry points."""
 
-    def __init__(self, component, unzip_dir, log):
+    def __init__(self, component, unzip_dir, log, md=None):
+        """md: the FMU's ModelDescription as fmpy reads it from unzip_dir (default: read here); the Slaves of one
+        FMU share it, read-only."""
         self.name = component.name
         self.source = component.source
         self.component = component
         self.log = log
-        md = self.model_description(unzip_dir)
+        md = self.checked_description(read_model_description(str(unzip_dir), validate=False) if md is None else md)
         if md.coSimulation is None:
             raise SspError(f"component {self.name!r} ({Path(self.source).name}) does not support co-simulation")
         self.variables = {v.name: v for v in md.modelVariables}
@@ -128,9 +130,8 @@ class Slave:
         self.siblings = [self]  # the instances sharing this FMU's library: an fmi2Fatal ends them all
         self.fatal = False
 
-    def model_description(self, unzip_dir):
+    def checked_description(self, md):
         """fmpy's ModelDescription of the FMU; SspError unless FMI 2.0 (FMI 3.0: auv_cosim.master.fmi3_slave)."""
-        md = read_model_description(str(unzip_dir), validate=False)
         if md.fmiVersion != "2.0":
             raise SspError(f"component {self.name!r} ({Path(self.source).name}): FMI {md.fmiVersion} FMUs are not "
                            "supported (FMI 2.0 and 3.0 only)")
