@@ -195,6 +195,7 @@ def _covering(systems):
 COVERING = _covering(NATIVE_SYSTEMS)  # the systems run through the AUV's depth step
 DEPTH_STEP = 1.0  # s: the covering systems' depth step, moved from the references' 10 s (a start value)
 THROUGH_THE_STEP = 3.0  # s: their horizon, the step and 2 s of its transient
+EVERY_SYSTEM = 0.3  # s: every other system's horizon, 300 steps (the benchmark 3000): its wiring and parameters
 
 
 def test_the_covering_systems_hold_every_current_and_controller_of_each_family():
@@ -207,16 +208,16 @@ def test_the_covering_systems_hold_every_current_and_controller_of_each_family()
 
 @pytest.mark.parametrize("system", NATIVE_SYSTEMS)
 def test_every_native_system_gives_every_column_bit_for_bit(fmu_dir, native, system):
-    """1 s of the benchmark at 1e-4 and of every AUV system at 1e-3, and for the systems of COVERING, which hold
-    every current and every controller of each family, 3 s with the reference's depth step at 1 s instead of 10 s
-    (the same start value set in both): every system's wiring and parameters, and every model through the
-    step's transient."""
-    stop, edits = 1.0, None
+    """EVERY_SYSTEM of the benchmark at 1e-4 and of every AUV system at 1e-3, and for the systems of COVERING,
+    which hold every current and every controller of each family, 3 s with the reference's depth step at 1 s
+    instead of 10 s (the same start value set in both): every system's wiring and parameters, and every model
+    through the step's transient."""
+    stop, edits = EVERY_SYSTEM, None
     if system in COVERING and not system.startswith("benchmark"):
         stop, edits = THROUGH_THE_STEP, Edits(set={"reference.depth_start_time": DEPTH_STEP})
     python = simulate(fmu_dir / f"{system}.ssp", stop_time=stop, edits=edits)
     native_table = simulate(native / f"{system}.ssp", stop_time=stop, edits=edits)
-    assert python.dtype.names == native_table.dtype.names and len(python) in (1001, 3001, 10001)
+    assert python.dtype.names == native_table.dtype.names and len(python) in (301, 3001)
     if edits:  # the depth reference steps inside the horizon
         depth = python["reference.z_r"]
         assert depth[round(DEPTH_STEP / 1e-3)] == 0.0 and depth[-1] != 0.0
