@@ -324,7 +324,7 @@ def write_native_archive(ssp, native_folder, destination):
         for info in source.infolist():
             name = info.filename
             if name.startswith("resources/") and name.endswith(".fmu"):
-                archive.write(Path(native_folder) / Path(name).name, name)
+                archive.write(Path(native_folder) / Path(name).name, name, zipfile.ZIP_STORED)  # a ZIP already
             else:
                 archive.writestr(info, source.read(name))
     return target

@@ -533,8 +533,8 @@ class _Editor:
                     resource = info.filename.endswith(".fmu")
                     if info.filename != SSD_NAME and (not resource or info.filename in used):
                         archive.writestr(info, original.read(info))
-                for entry, path in self.added.items():
-                    archive.write(path, entry)
+                for entry, path in self.added.items():  # an FMU: a ZIP already, stored as the writer stores it
+                    archive.write(path, entry, zipfile.ZIP_STORED if entry.endswith(".fmu") else None)
             partial.replace(out)
         finally:
             partial.unlink(missing_ok=True)
