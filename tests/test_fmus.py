@@ -59,6 +59,21 @@ def test_fmu_is_valid_and_fully_described(fmu_dir, name):
     assert "binaries/linux64/libpythonfmu-export.so" in names
 
 
+def test_an_fmu_ships_the_modules_it_imports_and_no_other_components(fmu_dir):
+    """The Reference FMU runs the reference model and the FMI layer, not a controller or the 6-DOF vehicle; a
+    controller its law and the sliding-mode helpers, not the plants."""
+    def bundled(fmu):
+        with zipfile.ZipFile(fmu_dir / f"{fmu}.fmu") as archive:
+            prefix = f"resources/auvcosim_{fmu.lower()}_lib/"
+            return {name[len(prefix):] for name in archive.namelist() if name.startswith(prefix)}
+
+    reference, signdo = bundled("Reference"), bundled("SignDoSmc")
+    assert {"plant_fmu/reference/model.py", "fmi/slave.py", "plant_fmu/__init__.py"} <= reference
+    assert not any(name.startswith(("controller_fmu/", "plant_fmu/npsauv/")) for name in reference), reference
+    assert {"controller_fmu/sign_do_smc/model.py", "controller_fmu/common/sliding_mode.py"} <= signdo
+    assert not any(name.startswith(("plant_fmu/auv_plant/", "controller_fmu/sta_smc/")) for name in signdo), signdo
+
+
 def _propagate(a, b_list, x, w_list, h):
     """Exact ZOH step with scipy's expm (independent of the project's expm)."""
     n = len(x)

@@ -1,13 +1,14 @@
 """Build the project's FMUs with pythonfmu and complete what pythonfmu leaves out.
 
-For each FMU of auv_cosim.registry, its slave module (its folder's ``fmu.py``) and every runtime module of
-auv_cosim.fmi, auv_cosim.vehicle, auv_cosim.plant_fmu and auv_cosim.controller_fmu (their folders kept) are
-bundled under names unique to that FMU (``auvcosim_<fmu>`` and the package ``auvcosim_<fmu>_lib``), because all
+For each FMU of auv_cosim.registry, its slave module (its folder's ``fmu.py``) and the runtime modules of
+auv_cosim.fmi, auv_cosim.vehicle, auv_cosim.plant_fmu and auv_cosim.controller_fmu it imports, directly or
+through them (their folders kept), are bundled under names unique to that FMU (``auvcosim_<fmu>`` and the package ``auvcosim_<fmu>_lib``), because all
 pythonfmu FMUs in one process share one interpreter and import by module name. After pythonfmu has
 written the FMU, the build adds units (UnitDefinitions and ``unit`` attributes)
 and replaces the Linux binary by the status shim that returns fmi2Error, and adds the licences
 (documentation/licenses/).
 """
+import ast
 import importlib
 import re
 import shutil
@@ -26,7 +27,7 @@ from auv_cosim.builder.licenses import licence_entries
 from auv_cosim.fmi.calling_sequence import c_header
 
 SHIM_SOURCE = Path(__file__).resolve().parents[1] / "fmi" / "c" / "fmi2_status_shim.c"
-# the packages whose modules every FMU bundles: the FMI layer and the plain-Python models and laws
+# the packages whose modules an FMU bundles (those it imports): the FMI layer and the plain-Python models and laws
 RUNTIME_PACKAGES = ("auv_cosim.fmi", "auv_cosim.vehicle", "auv_cosim.plant_fmu", "auv_cosim.controller_fmu")
 
 
@@ -80,6 +81,33 @@ def _runtime_modules():
             if "__pycache__" not in path.parts:
                 modules[Path(package.split(".", 1)[1]) / path.relative_to(folder)] = path
     return modules
+
+
+def _module_name(inside):
+    """The module a path inside the bundled package stands for: plant_fmu/common/__init__.py ->
+    auv_cosim.plant_fmu.common."""
+    parts = inside.with_suffix("").parts
+    return ".".join(("auv_cosim", *(parts[:-1] if parts[-1] == "__init__" else parts)))
+
+
+def _bundled_modules(script):
+    """The runtime modules (_runtime_modules) the slave module script imports, directly or through them, with the
+    __init__.py of every package on their way: an FMU ships the code it runs, not every component's."""
+    runtime = _runtime_modules()
+    inside_of = {_module_name(inside): inside for inside in runtime}
+    wanted, pending = set(), [Path(script)]
+    while pending:
+        for node in ast.walk(ast.parse(pending.pop().read_text())):
+            if not (isinstance(node, ast.ImportFrom) and node.level == 0 and node.module):
+                continue
+            for name in (node.module, *(f"{node.module}.{alias.name}" for alias in node.names)):
+                parts = name.split(".")
+                for end in range(2, len(parts) + 1):  # the module and every package it is in
+                    module = ".".join(parts[:end])
+                    if module in inside_of and module not in wanted:
+                        wanted.add(module)
+                        pending.append(runtime[inside_of[module]])
+    return {inside_of[module]: runtime[inside_of[module]] for module in sorted(wanted)}
 
 
 def compile_shim(directory):
@@ -159,7 +187,7 @@ def build_fmu(fmu, destination, shim):
         package = temp / library
         package.mkdir()
         (package / "__init__.py").write_text(f'"""Runtime modules of the {fmu} FMU (bundled copy)."""\n')
-        for inside, path in _runtime_modules().items():
+        for inside, path in _bundled_modules(script).items():
             (package / inside).parent.mkdir(parents=True, exist_ok=True)
             (package / inside).write_text(_rewrite(path.read_text(), library, path))
         slave = temp / f"{name}.py"
