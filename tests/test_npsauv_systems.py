@@ -91,8 +91,9 @@ def test_every_archive_validates_against_the_ssp_schema(fmu_dir):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_every_system_runs_with_its_fins_within_the_stops(fmu_dir, name):
-    table = simulate(fmu_dir / f"{name}.ssp", stop_time=3.0, fmus_dir=fmu_dir)
+def test_every_system_runs_with_its_fins_within_the_stops(native_fmu_dir, name):
+    """On the native FMUs, which give the pythonfmu FMUs' numbers bit for bit (tests/test_native_crosscheck.py)."""
+    table = simulate(native_fmu_dir / f"{name}.ssp", stop_time=3.0, fmus_dir=native_fmu_dir)
     assert all(np.all(np.isfinite(table[c])) for c in table.dtype.names)
     for fin in ("delta_r", "delta_s"):
         assert np.max(np.abs(table[f"plant.{fin}_applied"])) <= FIN_LIMIT + 1e-12
