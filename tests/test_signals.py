@@ -110,7 +110,7 @@ def test_a_stop_signal_at_any_moment_leaves_whole_rows_and_no_temporary_file(fmu
                 run.send_signal(second)
     stdout, stderr = run.communicate(timeout=60)
     assert not results.exists() or list(results.glob(".*")) == [], list(results.iterdir())
-    assert list(scratch.glob("auvcosim_master_*")) == []
+    assert list(scratch.glob("auvcosim_master_*")) == [] and list(scratch.glob("auvcosim_fmus_*")) == []
     columns = expected_columns(fmu_dir)
     rows = check_csv(out, columns) if out.exists() else 0
     finished = f"{SYSTEM}: {STEPS} steps (gauss-seidel) to t = {STOP:g} s"

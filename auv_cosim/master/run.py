@@ -59,8 +59,9 @@ folder, the input .ssp itself (also through a link), a name longer than the file
 system allows and, once the columns are known, a CSV larger than the free disk
 (recorders.csv_bytes) are refused.
 
-Each run extracts the FMUs once into a temporary folder (removed at the end),
-through auv_cosim.ssp_format.archive's checks, and terminates and frees every instance at the
+Each run extracts the FMUs once, through auv_cosim.ssp_format.archive's checks, into the process's folder of
+kept FMUs (auv_cosim.master.extracted: an FMU of the same bytes is extracted once per process, the folder
+removed when it exits), and terminates and frees every instance at the
 end, also after an error (not after fmi2Fatal: then no further call is allowed
 to that FMU). The FMUs' libraries stay loaded: unloading a pythonfmu library
 runs its use-after-free at unload (see auv_cosim/fmi/c/fmi2_status_shim.c).
@@ -80,6 +81,7 @@ import numpy as np
 from fmpy import read_model_description
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
+from auv_cosim.master.extracted import EXTRACTED
 from auv_cosim.master.plan import OutputGrid, Plan, column_name, grid, outputs_wanted, step_factors
 from auv_cosim.master.recorders import RunInfo, TableRecorder, check_output, recorder_for
 from auv_cosim.master.fmi3_slave import slave_for
@@ -202,6 +204,18 @@ def _extract(structure, workdir):
     return unzipped
 
 
+def _extract_kept(structure, workdir):
+    """_extract through the process's kept FMUs (auv_cosim.master.extracted): each FMU an earlier run extracted
+    from the same bytes is not extracted again."""
+    unzipped = {}
+    with open_archive(structure.path, structure.path.name) as archive:
+        for component in structure.components:
+            if component.source not in unzipped:
+                unzipped[component.source] = EXTRACTED.folder(archive, component.source, structure.path.name,
+                                                              workdir / f"fmu{len(unzipped)}")
+    return unzipped
+
+
 def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, output_interval=None):
     """Run the system file at path, handing the rows to each recorder (open, write per chunk, close or abort)."""
     if coupling not in COUPLINGS:
@@ -223,7 +237,7 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
                 stops.check(f"while instantiating {slave.label}")
 
         try:
-            unzipped = _extract(structure, workdir)
+            unzipped = _extract_kept(structure, workdir)
             stops.check("while extracting the FMUs")
             slaves = load_slaves(structure, unzipped, log)
             stops.check("while loading the FMUs")

@@ -22,6 +22,7 @@ with a DOCTYPE is refused outright: SSP and FMI files have none, and a DTD is ho
 entities and entity expansion ("billion laughs") get in.  Every error is an SspError whose
 one-line message names the archive, the entry and the problem.
 """
+import hashlib
 import lzma
 import os
 import re
@@ -303,6 +304,31 @@ def extract_fmu(archive: zipfile.ZipFile, member: str, target: Path, label: str)
             shutil.rmtree(target, ignore_errors=True)
             raise
     return target
+
+
+def fmu_digest(archive, member, label):
+    """The SHA-256 (hex) of the bytes of the FMU stored as member of archive, read within the same size checks and
+    budget of archive as extract_fmu reads them."""
+    what = f"{label}: {member}"
+    try:
+        info = archive.getinfo(member)
+    except KeyError:
+        raise SspError(f"{what}: no such entry in the archive") from None
+    _check_sizes(info.file_size, info.compress_size, what)
+    digest = hashlib.sha256()
+    try:
+        with archive.open(info) as stream:
+            _copy_counted(stream, _Hashing(digest), budget_of(archive, label), what)
+    except _UNREADABLE as error:
+        raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
+    return digest.hexdigest()
+
+
+class _Hashing:
+    """A file-like sink that feeds what is written to it into a hashlib object."""
+
+    def __init__(self, digest):
+        self.write = digest.update
 
 
 def fmu_model_description(archive, member, label):
