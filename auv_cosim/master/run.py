@@ -193,26 +193,16 @@ def _where_rows_are(recorder, path):
     return f"the {recorder.rows} rows up to t = {recorder.last_time!r} are in {path}"
 
 
-def _extract(structure, workdir):
-    """{FMU path in the archive: folder it was extracted to}, each FMU once, through auv_cosim.ssp_format.archive's checks."""
+def _extract(structure, workdir, extract=extract_fmu):
+    """{FMU path in the archive: folder it was extracted to}, each FMU once, through auv_cosim.ssp_format.archive's
+    checks; extract(archive, member, a new folder of workdir, label) gives the folder (default: extracted there;
+    EXTRACTED.folder: the process's kept folder of the same bytes, auv_cosim.master.extracted)."""
     unzipped = {}
     with open_archive(structure.path, structure.path.name) as archive:
         for component in structure.components:
             if component.source not in unzipped:
-                unzipped[component.source] = extract_fmu(archive, component.source, workdir / f"fmu{len(unzipped)}",
-                                                         structure.path.name)
-    return unzipped
-
-
-def _extract_kept(structure, workdir):
-    """_extract through the process's kept FMUs (auv_cosim.master.extracted): each FMU an earlier run extracted
-    from the same bytes is not extracted again."""
-    unzipped = {}
-    with open_archive(structure.path, structure.path.name) as archive:
-        for component in structure.components:
-            if component.source not in unzipped:
-                unzipped[component.source] = EXTRACTED.folder(archive, component.source, structure.path.name,
-                                                              workdir / f"fmu{len(unzipped)}")
+                unzipped[component.source] = extract(archive, component.source, workdir / f"fmu{len(unzipped)}",
+                                                     structure.path.name)
     return unzipped
 
 
@@ -237,7 +227,7 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
                 stops.check(f"while instantiating {slave.label}")
 
         try:
-            unzipped = _extract_kept(structure, workdir)
+            unzipped = _extract(structure, workdir, EXTRACTED.folder)
             stops.check("while extracting the FMUs")
             slaves = load_slaves(structure, unzipped, log)
             stops.check("while loading the FMUs")

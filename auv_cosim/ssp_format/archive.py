@@ -264,18 +264,9 @@ def _opened_fmu(archive, member, label):
     be there and have no DOCTYPE, since fmpy parses it with entity substitution on.
     """
     what = f"{label}: {member}"
-    try:
-        info = archive.getinfo(member)
-    except KeyError:
-        raise SspError(f"{what}: no such entry in the archive") from None
-    _check_sizes(info.file_size, info.compress_size, what)
     budget = budget_of(archive, label)
     with tempfile.TemporaryFile() as copy:
-        try:
-            with archive.open(info) as stream:
-                _copy_counted(stream, copy, budget, what)
-        except _UNREADABLE as error:
-            raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
+        _copy_member(archive, member, copy, what, budget)
         if not zipfile.is_zipfile(copy):
             raise SspError(f"{what} is not an FMU (not a ZIP file)")
         with open_archive(copy, what) as fmu:
@@ -306,21 +297,26 @@ def extract_fmu(archive: zipfile.ZipFile, member: str, target: Path, label: str)
     return target
 
 
-def fmu_digest(archive, member, label):
-    """The SHA-256 (hex) of the bytes of the FMU stored as member of archive, read within the same size checks and
-    budget of archive as extract_fmu reads them."""
-    what = f"{label}: {member}"
+def _copy_member(archive, member, out, what, budget):
+    """Copy the bytes of the entry member of archive to out (a writable), its declared sizes checked and every
+    byte counted against budget; SspError naming what when it is missing or unreadable."""
     try:
         info = archive.getinfo(member)
     except KeyError:
         raise SspError(f"{what}: no such entry in the archive") from None
     _check_sizes(info.file_size, info.compress_size, what)
-    digest = hashlib.sha256()
     try:
         with archive.open(info) as stream:
-            _copy_counted(stream, _Hashing(digest), budget_of(archive, label), what)
+            _copy_counted(stream, out, budget, what)
     except _UNREADABLE as error:
         raise SspError(f"{what} cannot be read: {_one_line(error)}") from None
+
+
+def fmu_digest(archive, member, label):
+    """The SHA-256 (hex) of the bytes of the FMU stored as member of archive, read within the same size checks and
+    budget of archive as extract_fmu reads them."""
+    digest = hashlib.sha256()
+    _copy_member(archive, member, _Hashing(digest), f"{label}: {member}", budget_of(archive, label))
     return digest.hexdigest()
 
 
