@@ -498,7 +498,10 @@ def main(argv=None):
     commands = parser()
     args = commands.parse_args(argv)
     with _stop_requests(args.command):
-        return _handle(commands, args)
+        try:
+            return _handle(commands, args)
+        finally:
+            _remove_kept_fmus()
 
 
 def _stop_requests(command):
@@ -508,6 +511,14 @@ def _stop_requests(command):
     from auv_cosim.stop_signals import StopRequests
 
     return StopRequests()
+
+
+def _remove_kept_fmus():
+    """The FMUs the command's runs extracted (auv_cosim.master.extracted), removed while `run`'s stop signals
+    are still recorded: once its handlers go, a SIGTERM ends the process before any atexit function."""
+    extracted = sys.modules.get("auv_cosim.master.extracted")  # absent: the command ran no system
+    if extracted is not None:
+        extracted.EXTRACTED.remove()
 
 
 def _handle(commands, args):

@@ -7,8 +7,10 @@ extraction's libraries loaded once more, since they are never unloaded (auv_cosi
 So a run looks each FMU up by the SHA-256 of its bytes (read within the archive's size checks and budget) and
 uses the folder an earlier run of this process extracted and checked from the same bytes.
 
-The folders live in one temporary folder of the process, removed when it exits (atexit; a signal that stops a
-run ends the process through its handlers, auv_cosim.stop_signals). At most MAX_FMUS FMUs are kept; a run
+The folders live in one temporary folder of the process. A command removes it before its stop-signal handlers
+go (auv_cosim.cli: a SIGTERM after them would end the process by its default action, which runs no atexit
+function); any other process removes it when it exits (atexit). Either removal runs under StopRequests, so a
+second signal (a Ctrl-C after a SIGHUP) records itself instead of cutting it short. At most MAX_FMUS FMUs are kept; a run
 extracts the others into its own temporary folder, as before. A folder is never removed while the process
 runs, so no run can lose an FMU another is using. Sessions (auv_cosim.master.session), which keep their
 instances, extract their own.
@@ -22,6 +24,7 @@ import threading
 from pathlib import Path
 
 from auv_cosim.ssp_format.archive import budget_of, extract_fmu, fmu_digest
+from auv_cosim.stop_signals import StopRequests
 
 MAX_FMUS = 64  # FMUs kept per process (each about 1 MB on disk)
 PREFIX = "auvcosim_fmus_"  # of the process's folder, in the temporary folder
@@ -61,10 +64,19 @@ class ExtractedFmus:
             atexit.register(_remove, self.root, os.getpid())
         return self.root
 
+    def remove(self):
+        """Remove the kept folders now; a later run extracts anew."""
+        with self.lock:
+            if self.root is not None:
+                _remove(self.root, os.getpid())
+            self.folders.clear()
+            self.root = None
+
 
 def _remove(folder, owner):
-    if os.getpid() == owner:  # not in a forked child, whose parent still uses it
-        shutil.rmtree(folder, ignore_errors=True)
+    if os.getpid() == owner and folder.is_dir():  # not in a forked child, whose parent still uses it
+        with StopRequests():  # a stop signal now is recorded and dropped: the process is ending
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 EXTRACTED = ExtractedFmus()
