@@ -7,13 +7,12 @@ extraction's libraries loaded once more, since they are never unloaded (auv_cosi
 So a run looks each FMU up by the SHA-256 of its bytes (read within the archive's size checks and budget) and
 uses the folder an earlier run of this process extracted and checked from the same bytes.
 
-The folders live in one temporary folder of the process. A command removes it before its stop-signal handlers
-go (auv_cosim.cli: a SIGTERM after them would end the process by its default action, which runs no atexit
-function); any other process removes it when it exits (atexit). Either removal runs under StopRequests, so a
-second signal (a Ctrl-C after a SIGHUP) records itself instead of cutting it short. At most MAX_FMUS FMUs are kept; a run
-extracts the others into its own temporary folder, as before. A folder is never removed while the process
-runs, so no run can lose an FMU another is using. Sessions (auv_cosim.master.session), which keep their
-instances, extract their own.
+The folders live in one temporary folder of the process, removed once no run uses them: by a command as it
+ends, before its stop-signal handlers go (auv_cosim.cli; a SIGTERM after them would end the process by its
+default action, which runs no atexit function), else when the process exits (atexit). Either removal runs
+under StopRequests, so a second signal (a Ctrl-C after a SIGHUP) is recorded instead of cutting it short.
+At most MAX_FMUS FMUs are kept; a run extracts the others into its own temporary folder, as before.
+Sessions (auv_cosim.master.session), which keep their instances, extract their own.
 """
 import atexit
 import itertools
