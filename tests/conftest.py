@@ -1,6 +1,7 @@
 """Shared fixtures: every kind of artifact (the FMUs and system archives, the native FMUs and systems, the system
 FMUs) is built once per test session, for all its pytest-xdist workers (tests/shared_builds.py), and every
 temporary file of the session lands in the session's own base temporary folder."""
+import multiprocessing.util
 import tempfile
 
 import pytest
@@ -22,6 +23,10 @@ def session_temporary_folder(tmp_path_factory):
     extract: a folder of the session's base temporary folder, so that nothing is left in the machine's /tmp
     and concurrent sessions never touch each other's files."""
     folder = tmp_path_factory.mktemp("tmp")
+    # multiprocessing's own folder (the fork server's socket: auv_cosim.study.sweep.engine) lives until the process
+    # exits, after pytest has removed a passing session's folders; made first, it is in the machine's TMPDIR,
+    # and multiprocessing removes it at exit
+    multiprocessing.util.get_temp_dir()
     patch = pytest.MonkeyPatch()
     patch.setenv("TMPDIR", str(folder))
     patch.setattr(tempfile, "tempdir", str(folder))

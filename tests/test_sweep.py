@@ -381,3 +381,24 @@ def test_ctrl_c_on_a_sweep_prints_one_line_and_keeps_the_rows(fmu_dir, tmp_path)
     assert process.returncode == 130 and len(err) == 1, err
     assert "runs done are kept in" in err[0] and "the same command resumes" in err[0]
     assert 1 <= len(rows(out / "results.csv")) < 40
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the fork server's /proc/<pid>/environ")
+def test_a_local_clusters_workers_are_forked_under_dasks_pre_spawn_environment_and_leave_no_folder(tmp_path,
+                                                                                                  monkeypatch):
+    """Forked from the fork server (their parent is not this process, where the Nannies live), which was started
+    with OMP_NUM_THREADS=1 (Dask's pre-spawn environment: numpy is imported there); each worker's temporary
+    folder is the cluster's, and so is the scheduler's dask-scratch-space: nothing is left once it closes."""
+    import tempfile
+
+    from auv_cosim.study.sweep import Engine
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with Engine(workers=1) as engine:
+        parent = engine.client.submit(os.getppid, pure=False).result()
+        folder = engine.client.submit(tempfile.gettempdir, pure=False).result()
+        assert folder == engine.scratch
+    assert parent != os.getpid()
+    server = dict(entry.split("=", 1) for entry in Path(f"/proc/{parent}/environ").read_text().split("\0") if entry)
+    assert server.get("OMP_NUM_THREADS") == "1" and server.get("OPENBLAS_NUM_THREADS") == "1"
+    assert [path.name for path in tmp_path.iterdir() if not path.name.startswith("pymp-")] == []

@@ -12,9 +12,19 @@ trip per chunk), results come back as each chunk completes. A worker that dies (
 FMU's binary) is restarted by its nanny and the scheduler retries the task on another worker
 (distributed.scheduler.allowed-failures, 3 by default); when that is exhausted (KilledWorker),
 the chunk's jobs are retried one by one, and a job that kills its worker alone is failed.
+
+A local cluster's workers start from a fork server where the platform has one (POSIX; Windows spawns them):
+one clean process per client process that has imported distributed and the worker's modules once, and
+forks each worker from there, instead of a fresh interpreter importing them again per worker (Dask's own
+tests start their workers so). Measured on 2 cores, three 2-worker clusters one after the other: 7.0 s of
+CPU spawned, 2.7 s forked (benchmarks/bench_cluster_start.py). The fork server starts after the Nanny has set
+Dask's pre-spawn environment (OMP_NUM_THREADS=1 and the like) in this process, so it and the workers
+forked from it import numpy under it, as spawned workers do; each worker then takes its Nanny's env
+(TMPDIR: the cluster's folder).
 """
 import hashlib
 import logging
+import multiprocessing
 import os
 import shutil
 import signal
@@ -33,6 +43,25 @@ WORKER_TIMEOUT = 30.0  # s for a scheduler's first worker to appear
 # starts even then, on 8787 when the address is None, warning "Port 8787 is already in use" whenever another
 # cluster runs) listens on a free local port instead.
 QUIET_HTTP = "127.0.0.1:0"
+WORKER_PRELOAD = ("distributed", "auv_cosim.study.sweep.worker")  # imported once, by the fork server
+
+
+def worker_start_method():
+    """How a local cluster starts its worker processes: "forkserver" where the platform has it, else "spawn"."""
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
+def _local_config(scratch):
+    """Dask's config for a local cluster: its workers forked from a server preloading WORKER_PRELOAD, and Dask's
+    temporary folder (where the scheduler puts its dask-scratch-space) the cluster's folder scratch."""
+    import dask
+    from distributed.utils import get_mp_context
+
+    config = dask.config.set({"distributed.worker.multiprocessing-method": worker_start_method(),
+                              "temporary-directory": scratch})
+    if worker_start_method() == "forkserver":
+        get_mp_context().set_forkserver_preload(list(WORKER_PRELOAD))  # after distributed has set its own list
+    return config
 
 
 class Engine:
@@ -45,6 +74,7 @@ class Engine:
         self.client = None
         self.plugins = {}  # archive path -> plugin name
         self.scratch = None  # a local cluster's folder: Dask's worker folders and the workers' temporary files
+        self.config = None  # a local cluster's Dask config (how its workers start, its folder), restored on exit
 
     def __enter__(self):
         try:
@@ -58,6 +88,7 @@ class Engine:
 
         if self.scheduler is None:
             self.scratch = tempfile.mkdtemp(prefix="auvcosim_dask_")
+            self.config = _local_config(self.scratch)
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                         dashboard_address=QUIET_HTTP, scheduler_kwargs={"dashboard": False},
                                         silence_logs=logging.ERROR, local_directory=self.scratch,
@@ -81,6 +112,8 @@ class Engine:
             if self.cluster is not None:
                 self.cluster.close()
         finally:
+            if self.config is not None:
+                self.config.__exit__(None, None, None)
             if self.scratch is not None:
                 shutil.rmtree(self.scratch, ignore_errors=True)
         return False
