@@ -15,6 +15,7 @@ from auv_cosim.study import report
 from tests.fmu_host import FmuHost
 from tests.native_support import native_folder
 from tests.shared_builds import built_once, session_folder
+from tests.structures import one_system_per_structure
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -57,6 +58,12 @@ PYTHONFMU_SYSTEM_FMUS = ("auv-fast2-mixed", "auv-fast2-sta", "auv-fast2-sta-fins
                          "benchmark-fast-sta", "npsauv-gm-ude")
 
 
+# the systems whose system FMU of native FMUs the tests build: one per structure (tests/structures.py), among them
+# those the native C system FMUs are built from (tests/test_native_system_fmus.py, tests/test_native_win64.py)
+NATIVE_SYSTEM_FMUS = one_system_per_structure(preferred=("benchmark-fast-sta", "auv-fast2-sta-fins", "auv-fast2-mixed",
+                                                         "npsauv-gm-ude", "auv-fast2-lqi-sensors"))
+
+
 @pytest.fixture(scope="session")
 def fmi3_fmu_dir(tmp_path_factory):
     """A folder holding the FMI 3.0 FMU of every component with a native model (auv_cosim.builder.fmi3)."""
@@ -72,10 +79,10 @@ def system_fmu_dir(fmu_dir, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def native_system_fmu_dir(native_fmu_dir, tmp_path_factory):
-    """A folder holding <system>.fmu, the system FMU of native FMUs, for every native system of native_fmu_dir:
-    the system FMU steps and wires its inner FMUs the same way whatever they are, at a fraction of the cost."""
+    """A folder holding <system>.fmu, the system FMU of native FMUs, for each system of NATIVE_SYSTEM_FMUS: the
+    system FMU steps and wires its inner FMUs the same way whatever they are, at a fraction of the cost."""
     return built_once(session_folder(tmp_path_factory) / "native_system_fmus",
-                      lambda folder: build_system_fmus(native_fmu_dir, destination=folder))
+                      lambda folder: build_system_fmus(native_fmu_dir, NATIVE_SYSTEM_FMUS, destination=folder))
 
 
 def _write_quick_report(folder, fmu_dir):

@@ -6,6 +6,7 @@ through fmpy's FMU2Slave and steps them itself; the system FMU was built from th
 archive and runs inside fmpy, libcosim, Ecos or a C host as any FMU does.
 """
 import json
+import re
 import subprocess
 from ctypes import byref
 import sys
@@ -23,11 +24,10 @@ from fmpy.validation import validate_fmu
 from auv_cosim.builder.system_fmus import build_system_fmus
 from auv_cosim.master import simulate
 from auv_cosim.master.session import Session
-from tests.conftest import PYTHONFMU_SYSTEM_FMUS
+from tests.conftest import NATIVE_SYSTEM_FMUS, PYTHONFMU_SYSTEM_FMUS
 from tests.fmu_host import ERROR, initialised_calls
+from tests.structures import SYSTEM_FILES
 
-ROOT = Path(__file__).resolve().parent.parent
-SYSTEMS = sorted(path.stem for path in (ROOT / "ssp" / "systems").glob("*.ssd"))
 SHORT_STEPS = 120  # the horizon of the every-system comparisons, in system steps
 
 
@@ -57,9 +57,24 @@ def test_fmpy_runs_the_system_fmu_bit_for_bit(system, fmu_dir, system_fmu_dir):
     _fmpy_gives_the_masters_numbers(fmu_dir, system_fmu_dir, system)
 
 
-@pytest.mark.parametrize("system", SYSTEMS)
-def test_fmpy_runs_every_native_systems_fmu_bit_for_bit(system, native_fmu_dir, native_system_fmu_dir):
+@pytest.mark.parametrize("system", NATIVE_SYSTEM_FMUS)
+def test_fmpy_runs_the_system_fmu_of_each_native_structure_bit_for_bit(system, native_fmu_dir, native_system_fmu_dir):
+    """One system per structure (tests/structures.py; scripts/check_native_system_fmus.py runs all, per stop)."""
     _fmpy_gives_the_masters_numbers(native_fmu_dir, native_system_fmu_dir, system)
+
+
+def test_one_system_per_structure_collapses_the_currents_only():
+    """The slow, fast1 and fast2 systems of a controller and family are one structure; a family, a controller
+    or the vehicle makes another; every FMU any system uses is in one of the systems chosen."""
+    chosen = set(NATIVE_SYSTEM_FMUS)
+    for family in ("auv-{}-sta", "auv-{}-ude-fins", "auv-{}-lqi-sensors"):
+        assert len(chosen & {family.format(current) for current in ("slow", "fast1", "fast2")}) == 1
+    assert len(chosen & {"benchmark-slow-sta", "benchmark-fast-sta"}) == 1
+    assert {"npsauv-beam-sta", "npsauv-gm-sta", "npsauv-fast1-sta"} <= chosen  # other current FMUs' parameters
+    every = [path.read_text() for path in SYSTEM_FILES.glob("*.ssd")]
+    used = {source for text in every for source in re.findall(r'source="(resources/[^"]+\.fmu)"', text)}
+    chosen_text = [(SYSTEM_FILES / f"{name}.ssd").read_text() for name in chosen]
+    assert used == {source for text in chosen_text for source in re.findall(r'source="(resources/[^"]+\.fmu)"', text)}
 
 
 def test_a_whole_run_with_a_coarser_output_interval(native_fmu_dir, tmp_path):
@@ -141,7 +156,7 @@ def test_model_description(fmu_dir, system_fmu_dir, native_system_fmu_dir):
     """validate_fmu is clean; the DefaultExperiment is the system's; the outputs are the CSV's columns, the
     parameters the SSD's bindings at their bound values."""
     paths = [system_fmu_dir / f"{system}.fmu" for system in PYTHONFMU_SYSTEM_FMUS] + \
-        [native_system_fmu_dir / f"{system}.fmu" for system in SYSTEMS]
+        [native_system_fmu_dir / f"{system}.fmu" for system in NATIVE_SYSTEM_FMUS]
     assert _validation_problems(paths) == {}
     path = system_fmu_dir / "auv-fast2-sta.fmu"
     md = fmpy.read_model_description(str(path))
