@@ -1,7 +1,9 @@
 """Every native system FMU against `auv-cosim run --native`: fmpy runs <fmus>/native-system/<system>.fmu and must
 give the master's numbers on <fmus>/native/<system>.ssp bit for bit, every column at every step, in both couplings;
 libcosim (libcosimpy) and Ecos (ecospy) run it too, over --tool-seconds of simulated time, with the same numbers
-bit for bit; and fmpy's validate_fmu finds nothing wrong with it.
+bit for bit; and fmpy's validate_fmu finds nothing wrong with it. The same for the pythonfmu system FMU the C one
+is built from, <fmus>/native/<system>.fmu, in fmpy (validated, both couplings): the tests run it for one system
+per structure (tests/structures.py), this for every one.
 
     python scripts/check_native_system_fmus.py [--fmus fmus] [--steps N] [--tool-seconds S] [--tools ...]
                                                [--systems NAME ...]
@@ -87,14 +89,16 @@ def main(argv=None):
         sys.exit(f"check_native_system_fmus: no native system FMU in {folder} (run auv-cosim build first)")
     failures = 0
     for name in names:
-        problems = validate_fmu(str(folder / f"{name}.fmu"))
-        failures += bool(problems)
-        print(f"{name:28s} {'validate_fmu':12s} {'clean' if not problems else 'PROBLEMS: ' + '; '.join(problems)}")
-        for coupling in COUPLINGS:
-            columns = differing(folder / f"{name}.fmu", args.fmus / "native" / f"{name}.ssp", args.steps, coupling)
-            failures += bool(columns)
-            print(f"{name:28s} {coupling:12s} {'bit for bit' if not columns else 'DIFFERS: ' + ', '.join(columns)}",
-                  flush=True)
+        for kind, system_fmu in (("", folder / f"{name}.fmu"), ("pythonfmu ", args.fmus / "native" / f"{name}.fmu")):
+            problems = validate_fmu(str(system_fmu))
+            failures += bool(problems)
+            print(f"{name:28s} {kind + 'validate_fmu':22s} "
+                  f"{'clean' if not problems else 'PROBLEMS: ' + '; '.join(problems)}")
+            for coupling in COUPLINGS:
+                columns = differing(system_fmu, args.fmus / "native" / f"{name}.ssp", args.steps, coupling)
+                failures += bool(columns)
+                print(f"{name:28s} {kind + coupling:22s} "
+                      f"{'bit for bit' if not columns else 'DIFFERS: ' + ', '.join(columns)}", flush=True)
     for tool in args.tools:
         for first in range(0, len(names), BATCH):
             batch = names[first:first + BATCH]
@@ -102,9 +106,10 @@ def main(argv=None):
             archives = [args.fmus / "native" / f"{name}.ssp" for name in batch]
             for name, columns in zip(batch, tool_differing(tool, runs, archives)):
                 failures += bool(columns)
-                print(f"{name:28s} {tool:12s} {'bit for bit' if not columns else 'DIFFERS: ' + ', '.join(columns)}",
+                print(f"{name:28s} {tool:22s} {'bit for bit' if not columns else 'DIFFERS: ' + ', '.join(columns)}",
                       flush=True)
-    print(f"{len(names)} systems (validated; fmpy in {len(COUPLINGS)} couplings, {args.steps} steps each; "
+    print(f"{len(names)} systems, C and pythonfmu system FMUs (validated; fmpy in {len(COUPLINGS)} couplings, "
+          f"{args.steps} steps each; C ones in "
           f"{', '.join(args.tools) or 'no other tool'} over {args.tool_seconds:g} s each): {failures} failures")
     return 1 if failures else 0
 

@@ -6,7 +6,8 @@ same FMUs, the same connections, the same parameters bound (names and types), th
 (auv_cosim.builder.system_fmus) runs any of them through the same code, reading those values from its
 resources/system.json; so the tests build and run the system FMU of one system per structure (35 of 62), and
 the values of every system are checked against the C models by tests/test_native_crosscheck.py.
-scripts/check_native_system_fmus.py still builds and runs the system FMU of every system, per stop.
+scripts/check_native_system_fmus.py runs the system FMU of every system (`auv-cosim build` writes them all), per
+stop.
 """
 import re
 from pathlib import Path
