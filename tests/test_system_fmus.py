@@ -71,10 +71,13 @@ def test_one_system_per_structure_collapses_the_currents_only():
         assert len(chosen & {family.format(current) for current in ("slow", "fast1", "fast2")}) == 1
     assert len(chosen & {"benchmark-slow-sta", "benchmark-fast-sta"}) == 1
     assert {"npsauv-beam-sta", "npsauv-gm-sta", "npsauv-fast1-sta"} <= chosen  # other current FMUs' parameters
-    every = [path.read_text() for path in SYSTEM_FILES.glob("*.ssd")]
-    used = {source for text in every for source in re.findall(r'source="(resources/[^"]+\.fmu)"', text)}
-    chosen_text = [(SYSTEM_FILES / f"{name}.ssd").read_text() for name in chosen]
-    assert used == {source for text in chosen_text for source in re.findall(r'source="(resources/[^"]+\.fmu)"', text)}
+    every = SYSTEM_FILES.glob("*.ssd")
+    assert _fmus_used(every) == _fmus_used(SYSTEM_FILES / f"{name}.ssd" for name in chosen)
+
+
+def _fmus_used(ssds):
+    """The FMUs (resources/<name>.fmu) the components of the SSD files name as their sources."""
+    return {source for ssd in ssds for source in re.findall(r'source="(resources/[^"]+\.fmu)"', ssd.read_text())}
 
 
 def test_a_whole_run_with_a_coarser_output_interval(native_fmu_dir, tmp_path):

@@ -2,8 +2,8 @@
 
 For each FMU of auv_cosim.registry, its slave module (its folder's ``fmu.py``) and the runtime modules of
 auv_cosim.fmi, auv_cosim.vehicle, auv_cosim.plant_fmu and auv_cosim.controller_fmu it imports, directly or
-through them (their folders kept), are bundled under names unique to that FMU (``auvcosim_<fmu>`` and the package ``auvcosim_<fmu>_lib``), because all
-pythonfmu FMUs in one process share one interpreter and import by module name. After pythonfmu has
+through them (their folders kept), are bundled under names unique to that FMU (``auvcosim_<fmu>`` and the
+package ``auvcosim_<fmu>_lib``), because all pythonfmu FMUs in one process share one interpreter and import by module name. After pythonfmu has
 written the FMU, the build adds units (UnitDefinitions and ``unit`` attributes)
 and replaces the Linux binary by the status shim that returns fmi2Error, and adds the licences
 (documentation/licenses/).

@@ -40,9 +40,9 @@ class ExtractedFmus:
 
     def folder(self, archive, member, spare, label):
         """The checked folder of the FMU stored as member of archive (extract_fmu's arguments): an earlier run's,
-        else extracted now (into this process's folder, or into spare, a new folder path, once MAX_FMUS are kept). A kept folder counts
-        against the budget of archive what its extraction unpacked, so that an archive may use no more than it
-        could unpack (many copies of one FMU are refused as before)."""
+        else extracted now (into this process's folder, or into spare, a new folder path, once MAX_FMUS are
+        kept). A kept folder counts against the budget of archive what its extraction unpacked, so that an
+        archive may use no more than it could unpack (many copies of one FMU are refused as before)."""
         digest = fmu_digest(archive, member, label)
         budget = budget_of(archive, label)
         with self.lock:

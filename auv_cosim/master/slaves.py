@@ -14,7 +14,6 @@ import re
 import weakref
 from pathlib import Path
 
-from fmpy import read_model_description
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 
@@ -111,14 +110,14 @@ class Log:
 class Slave:
     """One component: its FMU instance, variables and raw FMI entry points."""
 
-    def __init__(self, component, unzip_dir, log, md=None):
-        """md: the FMU's ModelDescription as fmpy reads it from unzip_dir (default: read here); the Slaves of one
-        FMU share it, read-only."""
+    def __init__(self, component, unzip_dir, log, md):
+        """md: the FMU's ModelDescription as fmpy reads it from unzip_dir (auv_cosim.master.fmi3_slave.slave_for);
+        the Slaves of one FMU share it, read-only."""
         self.name = component.name
         self.source = component.source
         self.component = component
         self.log = log
-        md = self.checked_description(read_model_description(str(unzip_dir), validate=False) if md is None else md)
+        md = self.checked_description(md)
         if md.coSimulation is None:
             raise SspError(f"component {self.name!r} ({Path(self.source).name}) does not support co-simulation")
         self.variables = {v.name: v for v in md.modelVariables}

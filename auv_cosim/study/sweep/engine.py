@@ -57,9 +57,9 @@ def _local_config(scratch):
     import dask
     from distributed.utils import get_mp_context
 
-    config = dask.config.set({"distributed.worker.multiprocessing-method": worker_start_method(),
-                              "temporary-directory": scratch})
-    if worker_start_method() == "forkserver":
+    method = worker_start_method()
+    config = dask.config.set({"distributed.worker.multiprocessing-method": method, "temporary-directory": scratch})
+    if method == "forkserver":
         get_mp_context().set_forkserver_preload(list(WORKER_PRELOAD))  # after distributed has set its own list
     return config
 
