@@ -22,8 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
-from scipy.signal import tf2ss
 
 from auv_cosim.design.errors import DesignError
 from auv_cosim.design.linear import ROUNDING, divide_by_s, trim
@@ -76,6 +74,11 @@ def is_zero(remainder, numerator):
 def l1_norm(numerator, denominator):
     """int_0^inf |h(t)| dt of the strictly proper, stable r / d, by the trapezoid rule on the exact samples
     h(t_k) = C e^(F t_k) B: a short grid resolving the fastest mode, then one resolving the slowest."""
+    # scipy here, not at the top: the report's and the sweeps' processes import the design for its names and tables,
+    # and scipy.signal alone takes 0.8 s to import
+    from scipy.linalg import expm
+    from scipy.signal import tf2ss
+
     f, g, c, _ = tf2ss(numerator, denominator)
     modes = np.linalg.eigvals(f)
     fastest, slowest = np.max(-modes.real), np.min(-modes.real)

@@ -23,7 +23,6 @@ The state errors e1, e2 are not weighted: the rule names what matters (the track
 output, its integral and the fin), and the loop observes them through y.
 """
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 from auv_cosim.vehicle.nps_auv2 import FIN_LIMIT
 from auv_cosim.plant_fmu.reference.fmu import DEFAULTS as REFERENCE_DEFAULTS
@@ -67,6 +66,8 @@ def lqi_gains(a, b, output_weight, integral_weight, input_weight):
                         ("input_weight", input_weight)):
         if not (np.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} = {value!r} must be positive and finite (0 < {name} < inf)")
+    from scipy.linalg import solve_continuous_are  # here: importing the design does not import scipy (design.bounds)
+
     a_aug, b_aug = augmented(a, b)
     _check_stabilisable(a_aug, b_aug)
     p = solve_continuous_are(a_aug, b_aug, np.diag([0.0, 0.0, output_weight, integral_weight]),
