@@ -78,7 +78,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-from fmpy import read_model_description
 
 from auv_cosim.master.errors import CosimError, Interrupted, UnknownSystem
 from auv_cosim.master.extracted import EXTRACTED
@@ -88,7 +87,7 @@ from auv_cosim.master.fmi3_slave import slave_for
 from auv_cosim.master.slaves import Log
 from auv_cosim.master.stepping import CHUNK, COUPLINGS, step_chunks
 from auv_cosim.stop_signals import StopRequests
-from auv_cosim.ssp_format.archive import extract_fmu, open_archive
+from auv_cosim.ssp_format.archive import extract_fmu, extracted_model_description, open_archive
 from auv_cosim.ssp_format.reader import SspError, read_ssp
 from auv_cosim.ssp_format.edits import edit_system
 
@@ -241,7 +240,8 @@ def _simulate(path, recorders, stop_time, step, coupling, outputs, progress, out
 def load_slaves(structure, unzipped, log):
     """The components as Slaves of their extracted FMUs (not instantiated), every connector and binding checked;
     each FMU's modelDescription.xml read once for all its components."""
-    descriptions = {source: read_model_description(str(folder), validate=False) for source, folder in unzipped.items()}
+    descriptions = {source: extracted_model_description(folder, f"{structure.path.name}: {source}")
+                    for source, folder in unzipped.items()}
     slaves = [slave_for(component, unzipped[component.source], log, descriptions[component.source])
               for component in structure.components]
     fed = {(c.end_element, c.end_connector): f"{c.start_element}.{c.start_connector}" for c in structure.connections}

@@ -22,9 +22,12 @@ with a DOCTYPE is refused outright: SSP and FMI files have none, and a DTD is ho
 entities and entity expansion ("billion laughs") get in.  Every error is an SspError whose
 one-line message names the archive, the entry and the problem.
 """
+import functools
 import hashlib
+import io
 import lzma
 import os
+import pickle
 import re
 import shutil
 import stat
@@ -45,6 +48,8 @@ MAX_RATIO = 100  # unpacked bytes per packed byte, 1 to inf: the most an archive
 RATIO_FROM = 8 * MiB  # bytes [B]: ... once it unpacks to more than this
 MAX_XML = 16 * MiB  # bytes [B]: an SSD, SSV or modelDescription.xml read into memory
 MODEL_DESCRIPTION = "modelDescription.xml"
+KEPT_DESCRIPTIONS = 64  # parsed model descriptions a process keeps (parsed_model_description), 0 to inf
+KEPT_DESCRIPTION_SIZE = 1 * MiB  # bytes [B]: larger ones are parsed at every read (ours: 13 to 47 KiB)
 # The binary is binaries/<platform>/<modelIdentifier>.so: no separator, no "..", nothing but a plain name
 MODEL_IDENTIFIER = re.compile(r"(?!\.\.?$)[A-Za-z0-9_.-]+")
 SAFE_XML = dict(resolve_entities=False, no_network=True, load_dtd=False)
@@ -331,22 +336,56 @@ def fmu_model_description(archive, member, label):
     """fmpy's ModelDescription of the FMU stored as member of archive, read without extracting the FMU
     (its copy and its modelDescription.xml count against the budget of archive, as in extract_fmu)."""
     what = f"{label}: {member}"
-    with _opened_fmu(archive, member, label) as (fmu, _, budget), tempfile.TemporaryDirectory() as folder:
+    with _opened_fmu(archive, member, label) as (fmu, _, budget):
         data = _read_counted(fmu, fmu.getinfo(MODEL_DESCRIPTION), budget, f"{what}: {MODEL_DESCRIPTION}")
-        path = Path(folder) / MODEL_DESCRIPTION
-        path.write_bytes(data)
-        return _read_model_description(str(path), what)
+    return in_fmi2_terms(parsed_model_description(data, what))  # an FMI 3.0 FMU's Float64, Int32 as Real, Integer
 
 
 def _read_model_description(path, what):
-    from fmpy import read_model_description
+    """fmpy's ModelDescription, in FMI 2.0 terms, of the modelDescription.xml at path (or in the folder path)."""
+    path = Path(path)
+    return in_fmi2_terms(_read_file_description(path / MODEL_DESCRIPTION if path.is_dir() else path, what))
 
+
+def extracted_model_description(folder, what):
+    """fmpy's ModelDescription (as fmpy reads it: FMI 3.0 types kept) of the FMU extracted into folder."""
+    return _read_file_description(Path(folder) / MODEL_DESCRIPTION, what)
+
+
+def _read_file_description(path, what):
     try:
-        md = read_model_description(path, validate=False)
+        data = path.read_bytes()
+    except OSError as error:
+        raise SspError(f"{what}: {MODEL_DESCRIPTION} cannot be read: {_one_line(error)}") from None
+    return parsed_model_description(data, what)
+
+
+def parsed_model_description(data, what):
+    """fmpy's ModelDescription of the bytes of a modelDescription.xml, a new object at every call; SspError naming
+    what if fmpy cannot read it. A run reads each FMU's description three times (the system's reader, the check of
+    the extracted FMU, the master's slaves) and a process runs many systems of the same FMUs: the parse of each
+    distinct document of at most KEPT_DESCRIPTION_SIZE bytes is kept (pickled: every caller gets its own copy to
+    change), the last KEPT_DESCRIPTIONS of them."""
+    try:
+        pickled = _parse_model_description(data) if len(data) > KEPT_DESCRIPTION_SIZE else _kept_description(data)
     except Exception as error:  # fmpy raises what its parser meets: one line naming the file instead
         raise SspError(f"{what}: {MODEL_DESCRIPTION} is not a model description fmpy can read: "
                        f"{_one_line(error)}") from None
-    return in_fmi2_terms(md)  # an FMI 3.0 FMU's Float64 and Int32 as SSP's Real and Integer
+    return pickle.loads(pickled)
+
+
+def _parse_model_description(data):
+    """The pickled ModelDescription fmpy reads from data (handed to fmpy as the one file of a ZIP in memory: fmpy
+    reads an FMU, a folder or a file); fmpy's exception if it cannot."""
+    from fmpy import read_model_description
+
+    document = io.BytesIO()
+    with zipfile.ZipFile(document, "w", zipfile.ZIP_STORED) as fmu:
+        fmu.writestr(MODEL_DESCRIPTION, data)
+    return pickle.dumps(read_model_description(document, validate=False))
+
+
+_kept_description = functools.lru_cache(maxsize=KEPT_DESCRIPTIONS)(_parse_model_description)  # errors are not kept
 
 
 def check_fmu_files(folder, what):

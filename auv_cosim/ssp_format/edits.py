@@ -39,7 +39,6 @@ converted) come back with the written archive.
 import difflib
 import math
 import re
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,8 +46,8 @@ from pathlib import Path
 from lxml import etree
 
 from auv_cosim.ssp_format import fmi_versions, units
-from auv_cosim.ssp_format.archive import (MODEL_DESCRIPTION, SspError, _read_model_description, checked_entries,
-                                   fmu_model_description, open_archive, parse_xml, read_xml)
+from auv_cosim.ssp_format.archive import (MODEL_DESCRIPTION, SspError, checked_entries, fmu_model_description,
+                                          open_archive, parse_xml, parsed_model_description, read_xml)
 from auv_cosim.ssp_format.reader import NS, OSP_ANNOTATION, OSP_NAMESPACE, SSD_NAME, _float, _int, read_ssp, step_factor
 
 SSD = f"{{{NS['ssd']}}}"
@@ -176,10 +175,9 @@ def _user_model_description(path, what):
         checked_entries(fmu, label)
         if MODEL_DESCRIPTION not in fmu.NameToInfo:
             raise SspError(f"{label} has no {MODEL_DESCRIPTION}")
-        parse_xml(fmu.read(MODEL_DESCRIPTION), f"{label}: {MODEL_DESCRIPTION}")  # refuses a DOCTYPE
-        with tempfile.TemporaryDirectory() as folder:
-            (Path(folder) / MODEL_DESCRIPTION).write_bytes(fmu.read(MODEL_DESCRIPTION))
-            md = _read_model_description(str(Path(folder) / MODEL_DESCRIPTION), label)
+        data = fmu.read(MODEL_DESCRIPTION)
+        parse_xml(data, f"{label}: {MODEL_DESCRIPTION}")  # refuses a DOCTYPE
+        md = fmi_versions.in_fmi2_terms(parsed_model_description(data, label))
         if md.coSimulation is not None:
             binary = (f"binaries/{fmi_versions.binary_platform(md)}/{md.coSimulation.modelIdentifier}"
                       f"{fmpy.sharedLibraryExtension}")

@@ -1,0 +1,50 @@
+"""The parsed model descriptions a process keeps (auv_cosim.ssp_format.archive.parsed_model_description): the same
+ModelDescription as fmpy reads from the FMU, a copy of its own for every caller, kept by the document's bytes."""
+import pickle
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+
+from auv_cosim.ssp_format import archive
+from auv_cosim.ssp_format.archive import SspError, parsed_model_description
+
+
+def _document(fmu_dir, name):
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as fmu:
+        return fmu.read(archive.MODEL_DESCRIPTION)
+
+
+def test_each_read_is_what_fmpy_reads_from_the_fmu_and_a_copy_of_its_own(fmu_dir):
+    data = _document(fmu_dir, "AuvPlant")
+    first, second = parsed_model_description(data, "AuvPlant.fmu"), parsed_model_description(data, "AuvPlant.fmu")
+    assert pickle.dumps(first) == pickle.dumps(second) == \
+        pickle.dumps(read_model_description(str(fmu_dir / "AuvPlant.fmu"), validate=False))
+    first.modelVariables[0].name = "changed"
+    first.modelVariables.pop()
+    third = parsed_model_description(data, "AuvPlant.fmu")
+    assert pickle.dumps(third) == pickle.dumps(second)
+
+
+def test_a_document_is_parsed_once_and_another_one_is_not_taken_for_it(fmu_dir, monkeypatch):
+    archive._kept_description.cache_clear()
+    plant, controller = _document(fmu_dir, "AuvPlant"), _document(fmu_dir, "StaSmc")
+    for _ in range(3):
+        assert parsed_model_description(plant, "a").modelName == "AuvPlant"
+        assert parsed_model_description(controller, "b").modelName == "StaSmc"
+    assert archive._kept_description.cache_info().misses == 2
+    monkeypatch.setattr(archive, "KEPT_DESCRIPTION_SIZE", len(plant) - 1)  # larger documents are parsed every time
+    parsed_model_description(plant, "a")
+    assert archive._kept_description.cache_info().misses == 2
+
+
+def test_a_document_fmpy_cannot_read_is_refused_by_name_every_time():
+    for _ in range(2):
+        with pytest.raises(SspError, match=r"^x.ssp: Bad.fmu: modelDescription.xml is not a model description fmpy "
+                                           r"can read: "):
+            parsed_model_description(b'<fmiModelDescription fmiVersion="9.9"/>', "x.ssp: Bad.fmu")
+
+
+def test_an_extracted_fmu_without_its_description_is_refused_by_name(tmp_path):
+    with pytest.raises(SspError, match=r"^x.ssp: A.fmu: modelDescription.xml cannot be read: "):
+        archive.extracted_model_description(tmp_path, "x.ssp: A.fmu")
