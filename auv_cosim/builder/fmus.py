@@ -10,6 +10,7 @@ and replaces the Linux binary by the status shim that returns fmi2Error, and add
 """
 import ast
 import importlib
+import os
 import re
 import shutil
 import subprocess
@@ -110,6 +111,27 @@ def _bundled_modules(script):
     return {inside_of[module]: runtime[inside_of[module]] for module in sorted(wanted)}
 
 
+_COMPILED = {}  # what a library was compiled from -> its bytes (compiled_library)
+
+
+def compiled_library(output, command, inputs, what):
+    """The library output, written by the compiler command (a list) from inputs (the bytes of every file it reads:
+    with the command, whatever folder output is in, what makes it): compiled once per process, its bytes written
+    again at every later call (a process that builds many FMUs or systems, as the tests and `auv-cosim check` do,
+    compiles it once); BuildError naming what if the compiler fails."""
+    folder = str(output.parent)
+    key = (tuple("<folder>" + part[len(folder):] if part == folder or part.startswith(folder + os.sep) else part
+                 for part in map(str, command)), inputs)
+    if key not in _COMPILED:
+        result = subprocess.run(command, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise BuildError(f"compiling {what} failed: {result.stderr.strip()}")
+        _COMPILED[key] = output.read_bytes()
+    else:
+        output.write_bytes(_COMPILED[key])
+    return output
+
+
 def compile_shim(directory):
     """Compile the status shim into directory; returns the path of the library."""
     compiler = shutil.which("gcc") or shutil.which("cc")
@@ -117,13 +139,11 @@ def compile_shim(directory):
         raise BuildError("no C compiler (gcc or cc) found: needed to build the FMUs' status shim")
     output = Path(directory) / "fmi2_status_shim.so"
     headers = Path(fmpy.__file__).parent / "c-code"
-    (Path(directory) / "fmi2_calling_sequence.h").write_text(c_header())  # the table the shim keeps
+    table = c_header()
+    (Path(directory) / "fmi2_calling_sequence.h").write_text(table)  # the table the shim keeps
     command = [compiler, "-shared", "-fPIC", "-O2", "-Wall", "-Wl,-z,nodelete", "-I", str(headers), "-I",
                str(directory), "-o", str(output), str(SHIM_SOURCE), "-ldl", "-lpthread"]
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise BuildError(f"compiling the status shim failed: {result.stderr.strip()}")
-    return output
+    return compiled_library(output, command, (SHIM_SOURCE.read_bytes(), table), "the status shim")
 
 
 def _complete_model_description(xml_bytes):

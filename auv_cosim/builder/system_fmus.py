@@ -14,12 +14,11 @@ import importlib
 import json
 import re
 import shutil
-import subprocess
 import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
 
-from auv_cosim.builder.fmus import BuildError, build_with_pythonfmu, compile_shim, complete_fmu
+from auv_cosim.builder.fmus import BuildError, build_with_pythonfmu, compile_shim, compiled_library, complete_fmu
 from auv_cosim.master.plan import Plan, outputs_wanted
 from auv_cosim.master.run import _extract, load_slaves
 from auv_cosim.master.slaves import Log
@@ -74,11 +73,9 @@ def compile_support(directory):
     output = Path(directory) / SUPPORT_LIBRARY.format(platform="linux64")
     sources = [Path(importlib.import_module("auv_cosim.master.stepping").__file__).with_name("master_loop.c"),
                Path(importlib.import_module("auv_cosim.system_fmu").__file__).with_name("format_logger.c")]
-    result = subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(output)]
-                            + [str(s) for s in sources], capture_output=True, text=True)
-    if result.returncode != 0:
-        raise BuildError(f"compiling the system FMUs' stepping loop failed: {result.stderr.strip()}")
-    return output
+    return compiled_library(output, [compiler, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(output)]
+                            + [str(s) for s in sources], tuple(s.read_bytes() for s in sources),
+                            "the system FMUs' stepping loop")
 
 
 def _output_unit(slave, variable):

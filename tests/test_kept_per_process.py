@@ -1,11 +1,16 @@
-"""The parsed model descriptions a process keeps (auv_cosim.ssp_format.archive.parsed_model_description): the same
-ModelDescription as fmpy reads from the FMU, a copy of its own for every caller, kept by the document's bytes."""
+"""What a process keeps for its later calls: the parsed model descriptions (auv_cosim.ssp_format.archive.
+parsed_model_description: the same ModelDescription as fmpy reads from the FMU, a copy of its own for every caller,
+kept by the document's bytes) and the compiled libraries (auv_cosim.builder.fmus.compiled_library: the same bytes
+as a compile, compiled again when a file it reads changes)."""
 import pickle
+import shutil
 import zipfile
 
 import pytest
 from fmpy import read_model_description
 
+from auv_cosim.builder import fmus
+from auv_cosim.builder.fmus import BuildError, compiled_library
 from auv_cosim.ssp_format import archive
 from auv_cosim.ssp_format.archive import SspError, parsed_model_description
 
@@ -48,3 +53,36 @@ def test_a_document_fmpy_cannot_read_is_refused_by_name_every_time():
 def test_an_extracted_fmu_without_its_description_is_refused_by_name(tmp_path):
     with pytest.raises(SspError, match=r"^x.ssp: A.fmu: modelDescription.xml cannot be read: "):
         archive.extracted_model_description(tmp_path, "x.ssp: A.fmu")
+
+
+def _library(folder, source):
+    folder.mkdir()
+    output = folder / "library.so"
+    command = ["gcc", "-shared", "-fPIC", "-o", str(output), str(source)]
+    return compiled_library(output, command, (source.read_bytes(),), "the test library")
+
+
+def test_a_library_is_compiled_once_per_command_and_sources_and_written_into_every_folder(tmp_path, monkeypatch):
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    runs = []
+    real_run = fmus.subprocess.run
+    monkeypatch.setattr(fmus.subprocess, "run", lambda *args, **kw: runs.append(args) or real_run(*args, **kw))
+    source = tmp_path / "answer.c"
+    source.write_text("int answer(void) { return 42; }\n")
+    first = _library(tmp_path / "a", source)
+    second = _library(tmp_path / "b", source)
+    assert len(runs) == 1 and second.read_bytes() == first.read_bytes() and second.parent.name == "b"
+    source.write_text("int answer(void) { return 43; }\n")
+    third = _library(tmp_path / "c", source)
+    assert len(runs) == 2 and third.read_bytes() != first.read_bytes()
+
+
+def test_a_failed_compile_names_what_and_is_not_kept(tmp_path, monkeypatch):
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    source = tmp_path / "broken.c"
+    source.write_text("int broken(void) { return }\n")
+    for folder in ("a", "b"):
+        with pytest.raises(BuildError, match=r"(?s)^compiling the test library failed: .*error"):
+            _library(tmp_path / folder, source)
