@@ -264,7 +264,7 @@ def test_c_host_without_libpython_fails_cleanly(c_host, fmu_dir, tmp_path):
 # mode, so under libcosim and Ecos it sees the other FMUs' outputs as they read in
 # initialization mode (for pythonfmu slaves: their start values), under the master
 # the outputs after initialisation of the components before it.
-SSP_STOP = 3.0
+SSP_STOP = 1.5  # s: the runs of the archives below; at 1.0 s, `ecos simulate` stops a step short (its last row is t = 0.999)
 SSP_STEP = 1e-3
 
 
