@@ -6,6 +6,7 @@ import pickle
 import shutil
 import zipfile
 
+import numpy as np
 import pytest
 from fmpy import read_model_description
 
@@ -86,3 +87,19 @@ def test_a_failed_compile_names_what_and_is_not_kept(tmp_path, monkeypatch):
     for folder in ("a", "b"):
         with pytest.raises(BuildError, match=r"(?s)^compiling the test library failed: .*error"):
             _library(tmp_path / folder, source)
+
+
+def test_a_kept_plane_response_is_the_solve_bit_for_bit_and_cannot_be_changed():
+    from auv_cosim.design.loops import FREQUENCIES, plant_response
+    from auv_cosim.vehicle.planes import diving_matrices, steering_matrices
+
+    for a, b in (steering_matrices(2.0), diving_matrices(2.0), diving_matrices(1.5)):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        for w in (FREQUENCIES, np.geomspace(0.1, 0.2, 1001), np.array([0.3])):
+            matrices = 1j * w[:, None, None] * np.eye(b.size) - a
+            direct = np.linalg.solve(matrices, np.broadcast_to(b, (w.size, b.size))[..., None])[..., 0]
+            for _ in range(2):
+                kept = plant_response(a, b, w)
+                assert kept.tobytes() == direct.tobytes()
+            with pytest.raises(ValueError):
+                kept[0, 0] = 0.0

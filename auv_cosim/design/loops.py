@@ -22,6 +22,7 @@ delay e^{-i w T} leaves |L| and the crossovers as they are and lags the phase by
 with the delay is the delay-free one minus w_c T (in deg) at the crossover where that is smallest; the delayed
 loop is stable while it stays positive (the delay margin of each crossover, pm / w_c, is not reached).
 """
+import functools
 import math
 from dataclasses import dataclass
 
@@ -29,6 +30,7 @@ import numpy as np
 
 FREQUENCIES = np.logspace(-4.0, 4.0, 2001)  # rad/s, where gain crossovers are looked for
 REFINEMENT = 1001  # points of the finer grid between the two frequencies that bracket a crossover
+PLANT_RESPONSES = 256  # plane responses kept (plant_response), 0 to inf: 2001 frequencies are 96 KiB
 
 
 @dataclass(frozen=True)
@@ -66,13 +68,33 @@ def loop_gain(a, b, law, lag, w):
     """L(i w) of the module docstring for an array of frequencies w [rad/s]."""
     s = 1j * np.asarray(w, dtype=float)
     n = b.size
-    plant = np.linalg.solve(s[:, None, None] * np.eye(n) - a, np.broadcast_to(b, (s.size, n))[..., None])[..., 0]
+    plant = plant_response(a, b, np.asarray(w, dtype=float))
     row = np.broadcast_to(law.d.astype(complex), (s.size, n)).copy()
     if law.h.size:
         inner = np.linalg.solve(s[:, None, None] * np.eye(law.h.size) - law.f,
                                 np.broadcast_to(law.g, (s.size,) + law.g.shape))
         row += np.einsum("m,kmn->kn", law.h, inner)
     return np.einsum("kn,kn->k", row, plant) / (s * lag + 1.0)
+
+
+def plant_response(a, b, w):
+    """(i w I - A)^-1 b for the array of frequencies w [rad/s], one row per frequency (read-only).
+
+    A design's searches evaluate the loops of many laws on one plane and mostly on the same frequencies (the grid
+    FREQUENCIES, the refinement between the same two of them), and the plane's part of L does not depend on the
+    law: the last PLANT_RESPONSES of them are kept, by the bytes of (A, b, w), and are the very arrays computing
+    them again would give."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return _kept_response(a.shape, a.tobytes(), b.tobytes(), w.tobytes())
+
+
+@functools.lru_cache(maxsize=PLANT_RESPONSES)
+def _kept_response(shape, a, b, w):
+    a, b, s = np.frombuffer(a).reshape(shape), np.frombuffer(b), 1j * np.frombuffer(w)
+    n = b.size
+    response = np.linalg.solve(s[:, None, None] * np.eye(n) - a, np.broadcast_to(b, (s.size, n))[..., None])[..., 0]
+    response.flags.writeable = False
+    return response
 
 
 def closed_loop(a, b, law, lag):
