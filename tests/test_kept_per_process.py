@@ -103,3 +103,12 @@ def test_a_kept_plane_response_is_the_solve_bit_for_bit_and_cannot_be_changed():
                 assert kept.tobytes() == direct.tobytes()
             with pytest.raises(ValueError):
                 kept[0, 0] = 0.0
+
+
+def test_a_kept_l1_norm_is_the_computation_bit_for_bit_and_of_its_own_polynomials():
+    from auv_cosim.design import bounds
+
+    # 1 / (s + a) has h(t) = e^(-a t): ||h||_1 = 1 / a, to the trapezoid rule's error
+    norms = [bounds.l1_norm(np.array([1.0]), np.array([1.0, rate])) for rate in (0.5, 2.0, 0.5)]
+    assert norms[0] == norms[2] == bounds._l1_norm(np.array([1.0]), np.array([1.0, 0.5]))
+    assert norms[0] == pytest.approx(2.0, rel=1e-5) and norms[1] == pytest.approx(0.5, rel=1e-5)

@@ -18,6 +18,7 @@ a concave function of a, largest at a = |g_1| J / |g_0| or at the end of the int
 order the limits allow gives a bound that holds for every reference within them; peak() returns the
 smallest. For the heading sine 0.5 sin(0.1 t) it is within 2 % of the exact feedforward peak.
 """
+import functools
 import math
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ DECAY_TIME_CONSTANTS = 40.0  # the impulse response is integrated until its slow
 SAMPLES_PER_TIME_CONSTANT = 500  # of the slowest (and, on a first short grid, of the fastest) mode
 SAMPLES_PER_PERIOD = 100  # of the fastest oscillation
 MAX_SAMPLES = 2_000_000
+KEPT_NORMS = 64  # L1 norms kept (l1_norm), 0 to inf
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,20 @@ def is_zero(remainder, numerator):
 
 def l1_norm(numerator, denominator):
     """int_0^inf |h(t)| dt of the strictly proper, stable r / d, by the trapezoid rule on the exact samples
-    h(t_k) = C e^(F t_k) B: a short grid resolving the fastest mode, then one resolving the slowest."""
+    h(t_k) = C e^(F t_k) B: a short grid resolving the fastest mode, then one resolving the slowest.
+
+    It takes 0.1 s and a plane's designs (every current, margin, fin) need the same few: the last KEPT_NORMS are
+    kept, by the bytes of the two polynomials."""
+    numerator, denominator = np.asarray(numerator, dtype=float), np.asarray(denominator, dtype=float)
+    return _kept_norm(numerator.tobytes(), denominator.tobytes())
+
+
+@functools.lru_cache(maxsize=KEPT_NORMS)
+def _kept_norm(numerator, denominator):
+    return _l1_norm(np.frombuffer(numerator), np.frombuffer(denominator))
+
+
+def _l1_norm(numerator, denominator):
     # scipy here, not at the top: the report's and the sweeps' processes import the design for its names and tables,
     # and scipy.signal alone takes 0.8 s to import
     from scipy.linalg import expm
