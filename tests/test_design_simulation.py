@@ -84,3 +84,21 @@ def test_a_45_degree_design_that_passes_the_budget_and_sits_on_the_stop_is_caugh
     # the rule's 55 deg on the same specification: a slower sliding pole, the fin off its stop most of the time
     rule = simulation.simulate(plane_design(**HALF_HEADING), groups=("signdo",)).runs[0]
     assert rule.stop_share < simulation.STOP_SHARE_LIMIT < signdo.stop_share
+
+
+@pytest.mark.parametrize("plane, offset", [("steering", 0), ("diving", 6)])
+def test_the_simulated_reference_is_what_the_reference_fmus_model_steps_to_the_bit(plane, offset):
+    """The verdict's reference (one plane of the model, kept for the next design of the plane) against the model's
+    outputs as the FMU steps it, both planes computed, from t_(n-1) to t_(n-1) + STEP."""
+    from auv_cosim import registry
+    from auv_cosim.design.parameter_set import REFERENCE_GROUP, parameter_groups
+
+    design = plane_design(plane=plane, current="fast1", uncertainty=0.2)
+    steps = 12000  # past the depth step at 10 s
+    model = registry.fmu("Reference").build(dict(parameter_groups(design)[REFERENCE_GROUP], u0=design.spec.u0))
+    stepped = [tuple(model.start(0.0, ())[offset:offset + 6])]
+    stepped += [tuple(model.step((n - 1) * simulation.STEP, simulation.STEP, ())[offset:offset + 6])
+                for n in range(1, steps + 1)]
+    for _ in range(2):  # computed, then kept
+        assert simulation.reference_trajectory(design, steps) == tuple(stepped)
+    assert len({point[2] for point in stepped}) > 100  # the tracked signal moves

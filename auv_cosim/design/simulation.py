@@ -42,6 +42,7 @@ simulated, and its verdict says so. Cost: about 0.3 s of CPU per controller (pla
 The numbers come from plain float arithmetic and the C library's exp, sin and sqrt on the gains as the set
 writes them (rounded), not from LAPACK, so they do not depend on the machine's linear-algebra kernels.
 """
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -57,7 +58,8 @@ STEP = AUV_EXPERIMENT.step  # s: the AUV systems' communication step
 SETTLED_AFTER = 10.0  # s: the start-up transient left out of every measure
 STOP_SHARE_LIMIT = 0.5  # of the time after SETTLED_AFTER: more on the stop does not fit
 TRACKING_BOUNDS = {"steering": math.radians(1.0), "diving": 0.1}  # rad, m: RMS after SETTLED_AFTER
-TRACKED = {"steering": ("heading", "rad", 0), "diving": ("depth", "m", 6)}  # signal, unit, offset of its x_r
+TRACKED = {"steering": ("heading", "rad"), "diving": ("depth", "m")}  # the plane's tracked signal and its unit
+KEPT_REFERENCES = 4  # reference trajectories kept (reference_trajectory), 0 to inf
 TITLES = {"signdo": "signDO", "ude": "UDE", "sta": "STA", "lqi": "LQI"}  # of the design groups
 
 
@@ -90,14 +92,18 @@ def current(spec):
 
 
 def reference_trajectory(design, steps):
-    """[(x_r, dx_r) of the plane at t_n = n STEP] for n = 0..steps, from the Reference model the set binds."""
+    """(x_r + dx_r of the plane at t_n = n STEP for n = 0..steps), from the Reference model the set binds (its step
+    from t_(n-1) gives the outputs at t_(n-1) + STEP: that time, to the bit). The designs of a plane for every
+    current bind the same reference: the last KEPT_REFERENCES are kept (12 MB each)."""
     spec = design.spec
     parameters = dict(parameter_groups(design)[REFERENCE_GROUP], u0=spec.u0)
-    model = registry.fmu("Reference").build(parameters)
-    offset = TRACKED[spec.plane][2]
-    points = [model.start(0.0, ())[offset:offset + 6]]
-    points += [model.step(n * STEP, STEP, ())[offset:offset + 6] for n in range(steps)]
-    return points
+    return _kept_trajectory(tuple(sorted(parameters.items())), spec.plane, steps)
+
+
+@functools.lru_cache(maxsize=KEPT_REFERENCES)
+def _kept_trajectory(parameters, plane, steps):
+    model = registry.fmu("Reference").build(dict(parameters))
+    return (model.plane_at(plane, 0.0),) + tuple(model.plane_at(plane, n * STEP + STEP) for n in range(steps))
 
 
 def worst_plane(design):
@@ -114,7 +120,7 @@ def run(design, group, references, disturbances):
     plane = worst_plane(design)
     plant, fin = plane.plant, plane.actuator
     plane.start(0.0, disturbances[0])
-    command = controller.start(0.0, (plant.x1, plant.x2, plant.x3) + tuple(references[0]))[0]
+    command = controller.start(0.0, (plant.x1, plant.x2, plant.x3) + references[0])[0]
     first = math.ceil(SETTLED_AFTER / STEP - 1e-9)  # the first step that starts at t >= SETTLED_AFTER
     on_stop = on_rate = 0
     squares = 0.0
@@ -126,7 +132,7 @@ def run(design, group, references, disturbances):
             on_stop += plane.saturated == 1.0
             error = plant.x3 - references[n + 1][2]
             squares += error * error
-        command = controller.step(n * STEP, STEP, (plant.x1, plant.x2, plant.x3) + tuple(references[n + 1]))[0]
+        command = controller.step(n * STEP, STEP, (plant.x1, plant.x2, plant.x3) + references[n + 1])[0]
         if not math.isfinite(command + plant.x3):
             return Run(group, math.nan, math.nan, math.inf)
     measured = len(references) - 1 - first
@@ -136,7 +142,7 @@ def run(design, group, references, disturbances):
 def _problem(design, result):
     """The line of a Run that does not fit, or None."""
     spec = design.spec
-    signal, unit, _ = TRACKED[spec.plane]
+    signal, unit = TRACKED[spec.plane]
     bound = TRACKING_BOUNDS[spec.plane]
     if not math.isfinite(result.tracking_rms):
         return (f"simulated on the worst-case plant (p' = {design.budget.worst:+.3g}), {TITLES[result.controller]} "

@@ -117,7 +117,7 @@ def simulation_lines(design):
         return ["simulation: none (a plane given by (A, b) has no Reference model): the verdict is the budget's alone"]
     if simulation is None:
         return ["simulation: not run (auv_cosim.design.simulation.with_simulation): the verdict is the budget's alone"]
-    signal, unit, _ = TRACKED[spec.plane]
+    signal, unit = TRACKED[spec.plane]
     lines = [f"simulated {SIMULATION_TIME:g} s on the worst-case plant p' = {simulation.plant:+.3g} with the fin "
              f"actuator ({spec.fin_limit:g} rad, {spec.fin_rate:g} rad/s, {spec.fin_lag:g} s lag), "
              f"{spec.disturbance_source} and the 'steps_limited' {signal} reference; after {SETTLED_AFTER:g} s:"]

@@ -377,9 +377,16 @@ class ReferenceModel:
         self.heading, self.depth, self.sway, self.u0, self.depth_sign = heading, depth, sway, u0, depth_sign
 
     def at(self, t):
-        steering_x, steering_dx = steering_reference(self.heading, self.sway, t)
-        diving_x, diving_dx = diving_reference(self.depth, t, self.u0, self.depth_sign)
-        return steering_x + steering_dx + diving_x + diving_dx
+        return self.plane_at("steering", t) + self.plane_at("diving", t)
+
+    def plane_at(self, plane, t):
+        """x_r + dx_r/dt of one plane ("steering" or "diving") at t: the outputs of that plane, the other one not
+        computed (each plane's reference depends on its own signal alone)."""
+        if plane == "steering":
+            x, dx = steering_reference(self.heading, self.sway, t)
+        else:
+            x, dx = diving_reference(self.depth, t, self.u0, self.depth_sign)
+        return x + dx
 
     def start(self, t0, inputs):
         return self.at(t0)
