@@ -53,18 +53,19 @@ _TAKEN = object()  # stands for the address of the FMU state a bare call gives (
 class _Instance:
     """One FMU instance under fmpy, with its log."""
 
-    def __init__(self, description, unzipped):
+    def __init__(self, description, slave):
+        """slave: the FMU's FMU2Slave (fmpy's handle of the binary), with no instance: one per FMU for all requests,
+        since fmpy takes 3 ms to set up the binary's functions for each new one."""
         from ctypes import byref
 
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
         from fmpy.logging import addLoggerProxy
 
         self.description = description
         self.variables = {v.name: v for v in description.modelVariables}
         self.log = []
         self.states = []
-        self.slave = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
-                               modelIdentifier=description.coSimulation.modelIdentifier, instanceName="instance")
+        self.slave = slave
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         addLoggerProxy(byref(self.callbacks))  # formats the printf-style message natively
@@ -232,15 +233,20 @@ class _Instance:
             except Exception:  # terminate after an error may fail: the instance is freed anyway
                 pass
             self.slave.fmi2FreeInstance(self.slave.component)
+            self.slave.component = None  # the handle serves the FMU's next instance
 
 
 def _serve(request, extracted, folder):
     from fmpy import extract, read_model_description
     from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
 
     path = request["fmu"]
     if path not in extracted:
-        extracted[path] = (read_model_description(path), extract(path, unzipdir=str(folder / str(len(extracted)))))
+        description = read_model_description(path)
+        unzipped = extract(path, unzipdir=str(folder / str(len(extracted))))
+        extracted[path] = (description, FMU2Slave(guid=description.guid, unzipDirectory=unzipped, instanceName="instance",
+                                                  modelIdentifier=description.coSimulation.modelIdentifier))
     instance = _Instance(*extracted[path])
     results = []
     try:
