@@ -245,8 +245,9 @@ def _serve(request, extracted, folder):
     if path not in extracted:
         description = read_model_description(path)
         unzipped = extract(path, unzipdir=str(folder / str(len(extracted))))
-        extracted[path] = (description, FMU2Slave(guid=description.guid, unzipDirectory=unzipped, instanceName="instance",
-                                                  modelIdentifier=description.coSimulation.modelIdentifier))
+        slave = FMU2Slave(guid=description.guid, unzipDirectory=unzipped, instanceName="instance",
+                          modelIdentifier=description.coSimulation.modelIdentifier)
+        extracted[path] = (description, slave)
     instance = _Instance(*extracted[path])
     results = []
     try:
