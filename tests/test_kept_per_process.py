@@ -112,3 +112,27 @@ def test_a_kept_l1_norm_is_the_computation_bit_for_bit_and_of_its_own_polynomial
     norms = [bounds.l1_norm(np.array([1.0]), np.array([1.0, rate])) for rate in (0.5, 2.0, 0.5)]
     assert norms[0] == norms[2] == bounds._l1_norm(np.array([1.0]), np.array([1.0, 0.5]))
     assert norms[0] == pytest.approx(2.0, rel=1e-5) and norms[1] == pytest.approx(0.5, rel=1e-5)
+
+
+def test_a_freed_instances_fmpy_handle_serves_the_next_instance_of_the_same_fmu(native_fmu_dir, monkeypatch):
+    from auv_cosim.master import simulate, slaves
+
+    created = []
+
+    class FMU2Counted(slaves.FMU2Slave):  # fmpy picks the FMI functions by the class name's "FMU2"
+        def __init__(self, **kwargs):
+            created.append(kwargs["modelIdentifier"])
+            super().__init__(**kwargs)
+
+    monkeypatch.setattr(slaves, "FMU2Slave", FMU2Counted)
+    monkeypatch.setattr(slaves, "_IDLE_HANDLES", slaves.collections.OrderedDict())
+    path = native_fmu_dir / "auv-fast2-mixed.ssp"  # the plant, the current, the reference, UDE and STA
+    first = simulate(path, stop_time=0.05)
+    assert len(created) == 5
+    second = simulate(path, stop_time=0.05)
+    assert len(created) == 5 and first.tobytes() == second.tobytes()  # no new handle, the same numbers
+    monkeypatch.setattr(slaves, "KEPT_HANDLES", 1)  # only the last FMU's handles are kept
+    simulate(path, stop_time=0.05)
+    assert len(slaves._IDLE_HANDLES) == 1
+    simulate(path, stop_time=0.05)
+    assert len(created) == 5 + 4  # the kept FMU's instance found its handle, the four others did not

@@ -82,6 +82,9 @@ class Fmi3Slave(Slave):
     def checked_description(self, md):
         return fmi_versions.in_fmi2_terms(md)
 
+    def freed(self, fmu):
+        """Nothing kept: each FMI 3.0 instance sets up its own fmpy handle (Fmi2Terms adapts it)."""
+
     def instantiate(self, callbacks):
         library = _calls_library()
         if library is None:

@@ -5,12 +5,17 @@ fmi2GetReal (and fmi2Set/GetInteger, fmi2Set/GetBoolean for Integer and Boolean
 connections) through raw ctypes prototypes (see auv_cosim.master.stepping). After
 fmi2Fatal no further call is made to any instance of that FMU, not even to free it.
 The FMUs' libraries stay loaded: unloading a pythonfmu library runs its
-use-after-free at unload (see auv_cosim/fmi/c/fmi2_status_shim.c).
+use-after-free at unload (see auv_cosim/fmi/c/fmi2_status_shim.c). So a freed instance's fmpy handle (the
+FMU2Slave, with the binary's functions set up: 2.8 ms each, an eighth of a 1 s native run of a five-component
+system) is kept for the next instance of the same extracted FMU (_handle); after fmi2Fatal, or a free that
+failed, it is not.
 """
+import collections
 import ctypes
 import itertools
 import os
 import re
+import threading
 import weakref
 from pathlib import Path
 
@@ -50,6 +55,35 @@ def _guard_pythonfmu_exit(fmu):
     libc.__cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     libc.__cxa_atexit(ctypes.cast(finalize, ctypes.c_void_p), None, None)
     _EXIT_GUARDED.add(path)
+
+
+KEPT_HANDLES = 64  # extracted FMUs whose idle fmpy handles a process keeps (_handle), 0 to inf
+_IDLE_HANDLES = collections.OrderedDict()  # (folder, model identifier, GUID) -> [FMU2Slave with no instance]
+_HANDLES_LOCK = threading.Lock()
+
+
+def _handle(md, folder, name):
+    """fmpy's handle (FMU2Slave) of the FMU extracted into folder, for a new instance named name: one a freed
+    instance of this process left (module docstring), else a new one."""
+    key = (str(folder), md.coSimulation.modelIdentifier, md.guid)
+    with _HANDLES_LOCK:
+        idle = _IDLE_HANDLES.get(key)
+        fmu = idle.pop() if idle else None
+    if fmu is None:
+        return FMU2Slave(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=key[1], instanceName=name)
+    fmu.instanceName = name
+    return fmu
+
+
+def _keep_handle(fmu, md, folder):
+    """Keep the handle of a cleanly freed instance for the FMU's next one (the last KEPT_HANDLES FMUs')."""
+    fmu.component = fmu.callbacks = None
+    key = (str(folder), md.coSimulation.modelIdentifier, md.guid)
+    with _HANDLES_LOCK:
+        _IDLE_HANDLES.setdefault(key, []).append(fmu)
+        _IDLE_HANDLES.move_to_end(key)
+        while len(_IDLE_HANDLES) > KEPT_HANDLES:
+            _IDLE_HANDLES.popitem(last=False)
 
 
 def _raw(fmu, name, prototype):
@@ -185,8 +219,7 @@ class Slave:
 
     def instantiate(self, callbacks):
         md = self.md
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        self.fmu = _handle(md, self.unzip_dir, self.name)
         _guard_pythonfmu_exit(self.fmu)
         self.call("fmi2Instantiate", self.fmu.instantiate, False, callbacks, False)
         self.handle = self.fmu.component
@@ -230,4 +263,9 @@ class Slave:
             # while the interpreter lives on corrupts the heap (glibc aborts at exit in ~40 % of runs)
             fmu.fmi2FreeInstance(fmu.component)
         except Exception:
-            pass
+            return
+        self.freed(fmu)
+
+    def freed(self, fmu):
+        """The handle of an instance freed cleanly: kept for the FMU's next instance (module docstring)."""
+        _keep_handle(fmu, self.md, self.unzip_dir)
