@@ -66,9 +66,9 @@ class Margin:
 
 def loop_gain(a, b, law, lag, w):
     """L(i w) of the module docstring for an array of frequencies w [rad/s]."""
-    s = 1j * np.asarray(w, dtype=float)
-    n = b.size
-    plant = plant_response(a, b, np.asarray(w, dtype=float))
+    w = np.asarray(w, dtype=float)
+    s, n = 1j * w, b.size
+    plant = plant_response(a, b, w)
     row = np.broadcast_to(law.d.astype(complex), (s.size, n)).copy()
     if law.h.size:
         inner = np.linalg.solve(s[:, None, None] * np.eye(law.h.size) - law.f,

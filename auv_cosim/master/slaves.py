@@ -62,10 +62,14 @@ _IDLE_HANDLES = collections.OrderedDict()  # (folder, model identifier, GUID) ->
 _HANDLES_LOCK = threading.Lock()
 
 
+def _handle_key(md, folder):
+    return str(folder), md.coSimulation.modelIdentifier, md.guid
+
+
 def _handle(md, folder, name):
     """fmpy's handle (FMU2Slave) of the FMU extracted into folder, for a new instance named name: one a freed
     instance of this process left (module docstring), else a new one."""
-    key = (str(folder), md.coSimulation.modelIdentifier, md.guid)
+    key = _handle_key(md, folder)
     with _HANDLES_LOCK:
         idle = _IDLE_HANDLES.get(key)
         fmu = idle.pop() if idle else None
@@ -78,7 +82,7 @@ def _handle(md, folder, name):
 def _keep_handle(fmu, md, folder):
     """Keep the handle of a cleanly freed instance for the FMU's next one (the last KEPT_HANDLES FMUs')."""
     fmu.component = fmu.callbacks = None
-    key = (str(folder), md.coSimulation.modelIdentifier, md.guid)
+    key = _handle_key(md, folder)
     with _HANDLES_LOCK:
         _IDLE_HANDLES.setdefault(key, []).append(fmu)
         _IDLE_HANDLES.move_to_end(key)

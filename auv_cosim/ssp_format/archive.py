@@ -341,20 +341,10 @@ def fmu_model_description(archive, member, label):
     return in_fmi2_terms(parsed_model_description(data, what))  # an FMI 3.0 FMU's Float64, Int32 as Real, Integer
 
 
-def _read_model_description(path, what):
-    """fmpy's ModelDescription, in FMI 2.0 terms, of the modelDescription.xml at path (or in the folder path)."""
-    path = Path(path)
-    return in_fmi2_terms(_read_file_description(path / MODEL_DESCRIPTION if path.is_dir() else path, what))
-
-
 def extracted_model_description(folder, what):
     """fmpy's ModelDescription (as fmpy reads it: FMI 3.0 types kept) of the FMU extracted into folder."""
-    return _read_file_description(Path(folder) / MODEL_DESCRIPTION, what)
-
-
-def _read_file_description(path, what):
     try:
-        data = path.read_bytes()
+        data = (Path(folder) / MODEL_DESCRIPTION).read_bytes()
     except OSError as error:
         raise SspError(f"{what}: {MODEL_DESCRIPTION} cannot be read: {_one_line(error)}") from None
     return parsed_model_description(data, what)
@@ -394,7 +384,7 @@ def check_fmu_files(folder, what):
     would be loaded from outside binaries/<platform>/), or a co-simulation binary missing for this platform."""
     import fmpy
 
-    md = _read_model_description(str(folder), what)
+    md = in_fmi2_terms(extracted_model_description(folder, what))
     if md.fmiVersion == "2.0" and not md.guid:
         raise SspError(f"{what}: {MODEL_DESCRIPTION} has no guid")
     if md.coSimulation is None:
